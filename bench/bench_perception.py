@@ -107,31 +107,51 @@ def decoys(n_frames: int = 200, first_seed: int = 0) -> dict[str, Any]:
             "min_iou": round(min(ious), 4), "mean_iou": round(float(np.mean(ious)), 4), "frame_px": "320x240"}
 
 
-def real_images() -> dict[str, Any]:
-    """Mean IoU per set against the masks; plain Otsu on grey (dark class) measured alongside."""
-    out: dict[str, Any] = {}
+AERIAL_MODALITY = "oblique"  # the one modality chosen for that set: colour photos looking obliquely, sky possible
+
+
+def _scores(pairs: list[tuple[str, np.ndarray, np.ndarray]], modalities: tuple[str, ...]) -> dict[str, Any]:
+    """Per set: mean IoU of each modality, of plain Otsu on grey (dark class) and of predicting every pixel,
+    all measured in this run; per-image IoUs of the first modality and of Otsu."""
+    ious: dict[str, list[float]] = {m: [] for m in (*modalities, "otsu", "all_pixels")}
+    for _, img, mask in pairs:
+        for m in modalities:
+            ious[m].append(_iou(slick_mask(detect(img, m)) > 0, mask))
+        ious["otsu"].append(_iou(otsu_baseline_mask(img) > 0, mask))
+        ious["all_pixels"].append(_iou(np.ones_like(mask), mask))
+    mean = {k: round(float(np.mean(v)), 4) for k, v in ious.items()}
+    main = modalities[0]
+    out: dict[str, Any] = {"images": len(pairs), "modality": main, "mean_iou": mean[main],
+                           "otsu_mean_iou": mean["otsu"], "gain": round(mean[main] - mean["otsu"], 4),
+                           "all_pixels_mean_iou": mean["all_pixels"]}
+    out.update({f"{m}_mean_iou": mean[m] for m in modalities[1:]})
+    out["per_image"] = {name: {main: round(ious[main][i], 4), "otsu": round(ious["otsu"][i], 4)}
+                        for i, (name, _, _) in enumerate(pairs)}
+    return out
+
+
+def aerial_pairs() -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """(name, image as decoded, mask as bool) of the aerial set; empty without ../shared."""
     aerial = SHARED / "data" / "images" / "aerial-oilspillnet"
-    if aerial.exists():
-        ours, otsu = [], []
-        for img_path in sorted((aerial / "images").glob("image_*.jpg")):
-            mask = cv2.imread(str(aerial / "masks" / img_path.name.replace("image_", "mask_").replace(".jpg", ".png")), 0) > 127
-            img = cv2.imread(str(img_path), cv2.IMREAD_UNCHANGED)
-            ours.append(_iou(slick_mask(detect(img, "visible")) > 0, mask))
-            otsu.append(_iou(otsu_baseline_mask(img) > 0, mask))
-        out["aerial-oilspillnet"] = {"images": len(ours), "modality": "visible", "mean_iou": round(float(np.mean(ours)), 4),
-                                     "otsu_mean_iou": round(float(np.mean(otsu)), 4),
-                                     "gain": round(float(np.mean(ours) - np.mean(otsu)), 4)}
-    sar = sorted(glob.glob(str(SHARED / "data" / "images" / "sar-mcan" / "*.jpg")))
+    pairs = []
+    for img_path in sorted((aerial / "images").glob("image_*.jpg"), key=lambda p: int(p.stem.split("_")[1])):
+        mask_path = aerial / "masks" / img_path.name.replace("image_", "mask_").replace(".jpg", ".png")
+        pairs.append((img_path.stem, cv2.imread(str(img_path), cv2.IMREAD_UNCHANGED), cv2.imread(str(mask_path), 0) > 127))
+    return pairs
+
+
+def real_images() -> dict[str, Any]:
+    """Mean IoU per set against the masks; plain Otsu on grey (dark class) and all pixels measured alongside."""
+    out: dict[str, Any] = {}
+    aerial = aerial_pairs()
+    if aerial:
+        out["aerial-oilspillnet"] = _scores(aerial, (AERIAL_MODALITY, "visible"))
+    sar = []
+    for path in sorted(glob.glob(str(SHARED / "data" / "images" / "sar-mcan" / "*.jpg"))):
+        both = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
+        sar.append((Path(path).stem, np.ascontiguousarray(both[:, :256]), both[:, 256:] < 128))
     if sar:
-        ours, otsu = [], []
-        for path in sar:
-            both = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
-            img, mask = np.ascontiguousarray(both[:, :256]), both[:, 256:] < 128
-            ours.append(_iou(slick_mask(detect(img, "sar")) > 0, mask))
-            otsu.append(_iou(otsu_baseline_mask(img) > 0, mask))
-        out["sar-mcan"] = {"images": len(ours), "modality": "sar", "mean_iou": round(float(np.mean(ours)), 4),
-                           "otsu_mean_iou": round(float(np.mean(otsu)), 4),
-                           "gain": round(float(np.mean(ours) - np.mean(otsu)), 4)}
+        out["sar-mcan"] = _scores(sar, ("sar",))
     return out
 
 

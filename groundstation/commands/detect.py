@@ -59,7 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--time-offset", type=float, default=0.0, metavar="S",
                    help="log time of the video's t = 0, in seconds after the log's first sample")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument("--modality", choices=("visible", "sar", "thermal"), default="visible")
+    p.add_argument("--modality", choices=("visible", "sar", "thermal", "oblique"), default="visible",
+                   help="visible: nadir camera over open water; oblique: colour photo looking obliquely, "
+                        "sky possible; sar; thermal (default: visible)")
     p.add_argument("--polarity", choices=("dark", "bright", "both"), default=None,
                    help="oil darker or brighter than the sea (default: the modality's)")
     p.add_argument("--hfov", type=float, default=None, metavar="DEG",

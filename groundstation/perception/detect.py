@@ -46,7 +46,7 @@ from shapely.geometry.polygon import orient
 
 from groundstation.errors import PerceptionError
 
-Modality = Literal["visible", "sar", "thermal"]
+Modality = Literal["visible", "sar", "thermal", "oblique"]
 Polarity = Literal["dark", "bright", "both"]
 
 _MIN_SIDE_PX = 16
@@ -77,6 +77,7 @@ class DetectorParams:
     foam_max_width_px: float | None = 2.5
     decoy_min_contrast: float = 0.2
     min_edge_step: float = 0.28
+    grow_to_guard: bool = False  # hysteresis: blobs above Otsu's level grow through pixels above the guard
 
 
 #: The one parameter set per modality.
@@ -87,6 +88,12 @@ PARAMS: dict[str, DetectorParams] = {
                           vessel_min_contrast=0.9, decoy_min_contrast=0.6),
     "thermal": DetectorParams("thermal", polarity="bright", min_contrast=0.01, k_sigma=4.0,
                               vessel_min_contrast=0.12, decoy_min_contrast=0.008),
+    # colour photos looking obliquely, sky possible (perception/oblique.py): contrasts are CIELAB
+    # units along the oil axis; wide closing and few holes, as a slick's reported outline is
+    "oblique": DetectorParams("oblique", min_contrast=8.0, k_sigma=3.0, open_px=3, close_px=15,
+                              min_area_frac=5e-3, min_hole_frac=5e-3, simplify_px=1.0,
+                              vessel_min_contrast=math.inf, decoy_min_contrast=10.0, min_edge_step=0.0,
+                              grow_to_guard=True),
 }
 
 
@@ -155,22 +162,29 @@ def _check_frame(frame: object) -> np.ndarray:
     return frame
 
 
-def _working_channel(frame: np.ndarray, params: DetectorParams) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """(smoothed channel, raw channel) at working resolution, scales x and y to full resolution."""
+def decimate(frame: np.ndarray, params: DetectorParams) -> tuple[np.ndarray, float, float]:
+    """The frame decimated by an integer factor so its longest side is about ``working_size_px``;
+    scales x and y back to full resolution."""
     h, w = frame.shape[:2]
     factor = max(1, math.ceil(max(h, w) / params.working_size_px - 0.15))  # integer: OpenCV's fast area path
     size = (max(_MIN_SIDE_PX, w // factor), max(_MIN_SIDE_PX, h // factor))
     # bilinear decimation (every pixel of the working image averages 2 x 2 source pixels) costs a
-    # tenth of area averaging on big frames; the Gaussian below finishes the anti-aliasing
+    # tenth of area averaging on big frames; the Gaussian that follows finishes the anti-aliasing
     small = cv2.resize(frame, size, interpolation=cv2.INTER_LINEAR if factor >= 3 else cv2.INTER_AREA) \
         if factor > 1 else frame
+    return small, w / size[0], h / size[1]
+
+
+def _working_channel(frame: np.ndarray, params: DetectorParams) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """(smoothed channel, raw channel) at working resolution, scales x and y to full resolution."""
+    small, sx, sy = decimate(frame, params)
     if small.ndim == 3:
         small = cv2.cvtColor(small, cv2.COLOR_BGRA2GRAY if small.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
     raw = small.astype(np.float32)
     if frame.dtype == np.uint16:
         raw *= 255.0 / 65535.0
     smooth = cv2.GaussianBlur(raw, (0, 0), params.smooth_sigma_px) if params.smooth_sigma_px > 0 else raw
-    return smooth, raw, w / size[0], h / size[1]
+    return smooth, raw, sx, sy
 
 
 def _background(smooth: np.ndarray, polarity: Polarity, min_contrast: float) -> np.ndarray:
@@ -482,10 +496,24 @@ def _to_full(rings: Rings, sx: float, sy: float, grow: bool) -> Polygon:
     return orient(poly, 1.0) if grow else poly
 
 
+def _hysteresis(contrast: np.ndarray, high: float, low: float) -> np.ndarray:
+    """uint8 mask of the connected regions above ``low`` that reach ``high`` somewhere."""
+    seeds = contrast >= high
+    if low >= high or not seeds.any():
+        return seeds.astype(np.uint8)
+    _, labels = cv2.connectedComponents((contrast >= low).astype(np.uint8), connectivity=8)
+    reached = np.zeros(int(labels.max()) + 1, np.uint8)
+    reached[np.unique(labels[seeds])] = 1
+    reached[0] = 0
+    return reached[labels]
+
+
 def _side(contrast: np.ndarray, raw: np.ndarray, threshold: float, params: DetectorParams,
-          oil_side: bool, scale: tuple[float, float]) -> tuple[list[PixelSlick], list[Rejected], dict[str, int]]:
-    """Threshold one side of the contrast and sort its blobs into slicks and decoys."""
-    mask = _morph((contrast >= threshold).astype(np.uint8), params)
+          oil_side: bool, scale: tuple[float, float],
+          low: float = math.inf) -> tuple[list[PixelSlick], list[Rejected], dict[str, int]]:
+    """Threshold one side of the contrast (with hysteresis down to ``low`` if lower) and sort its blobs
+    into slicks and decoys."""
+    mask = _morph(_hysteresis(contrast, threshold, low), params)
     frame_area = float(contrast.size)
     blobs, labels, skipped = _blobs(mask, contrast, raw, params, params.min_area_frac * frame_area,
                                     _MAX_REPORTED if oil_side else _MAX_DECOY_BLOBS, threshold)
@@ -509,6 +537,42 @@ def _side(contrast: np.ndarray, raw: np.ndarray, threshold: float, params: Detec
     return slicks, rejected, counts
 
 
+@dataclass
+class Judged:
+    """What :func:`judge` made of the contrast image(s): slicks, decoys, counts, the threshold and noise."""
+
+    slicks: list[PixelSlick]
+    rejected: list[Rejected]
+    counts: dict[str, int]
+    threshold: float = math.nan
+    noise: float = math.nan
+
+    def add(self, rejected: list[Rejected], counts: dict[str, int]) -> None:
+        self.rejected += rejected[: max(0, _MAX_REPORTED - len(self.rejected))]
+        for k, v in counts.items():
+            self.counts[k] = self.counts.get(k, 0) + v
+
+
+def judge(sides: tuple[np.ndarray, ...], raw: np.ndarray, p: DetectorParams, scale: tuple[float, float],
+          opposite: bool) -> Judged:
+    """Threshold each oil-side contrast image (Otsu, never below ``max(min_contrast, k_sigma x noise)``)
+    and sort its blobs; with ``opposite``, also sort the blobs of the other side (never oil) into decoys."""
+    out = Judged([], [], {})
+    for contrast in sides:
+        out.noise = _noise_rel(contrast)
+        guard = max(p.min_contrast, p.k_sigma * out.noise)
+        out.threshold = _otsu(contrast, guard)
+        s, r, c = _side(contrast, raw, out.threshold, p, True, scale, guard if p.grow_to_guard else math.inf)
+        out.slicks += s
+        out.rejected += r
+        out.add([], c)
+    if opposite:
+        guard = max(p.decoy_min_contrast, p.k_sigma * out.noise)  # sea noise is symmetric; oil would inflate it here
+        _, r, c = _side(-sides[0], raw, guard, replace(p, min_area_frac=p.min_area_frac / 4), False, scale)
+        out.add(r, c)
+    return out
+
+
 def detect(frame: np.ndarray, modality: str = "visible", params: DetectorParams | None = None) -> Detection:
     """Slick polygons (full-resolution pixels) and rejected decoys in one frame.
 
@@ -517,40 +581,32 @@ def detect(frame: np.ndarray, modality: str = "visible", params: DetectorParams 
     """
     p = params or params_for(modality)
     img = _check_frame(frame)
+    if p.modality == "oblique":
+        from groundstation.perception.oblique import detect_oblique  # it builds on this module
+
+        return detect_oblique(img, p)
     h, w = img.shape[:2]
     smooth, raw, sx, sy = _working_channel(img, p)
     empty = Detection((), (), w, h, p.modality)
-    lo, hi = np.percentile(smooth[::3, ::3], (1, 99))
-    spread = float(hi - lo)
-    if spread < (2.0 if img.dtype == np.uint8 else 8.0 * 255.0 / 65535.0):  # 2 grey levels / 8 raw counts
-        return replace(empty, note=f"frame has no contrast (values {raw.min():.0f}..{raw.max():.0f} of 255)")
+    if (note := flat_note(smooth, raw, img.dtype)):
+        return replace(empty, note=note)
     bg = _background(smooth, p.polarity, p.min_contrast)
     if float(np.median(bg[::8, ::8])) < 4.0:
         return replace(empty, note="frame is too dark to compare with a sea background")
     rel = (bg - smooth) / np.maximum(bg, 4.0)
     sides = {"dark": (rel,), "bright": (-rel,), "both": (rel, -rel)}[p.polarity]
-    slicks: list[PixelSlick] = []
-    rejected: list[Rejected] = []
-    counts: dict[str, int] = {}
-    threshold = noise = math.nan
-    for contrast in sides:
-        noise = _noise_rel(contrast)
-        threshold = _otsu(contrast, max(p.min_contrast, p.k_sigma * noise))
-        s, r, c = _side(contrast, raw, threshold, p, True, (sx, sy))
-        slicks += s
-        rejected += r
-        for k, v in c.items():
-            counts[k] = counts.get(k, 0) + v
-    if p.polarity != "both":
-        opposite = -sides[0]
-        guard = max(p.decoy_min_contrast, p.k_sigma * noise)  # sea noise is symmetric; oil would inflate it here
-        _, r, c = _side(opposite, raw, guard, replace(p, min_area_frac=p.min_area_frac / 4), False, (sx, sy))
-        rejected += r[: max(0, _MAX_REPORTED - len(rejected))]
-        for k, v in c.items():
-            counts[k] = counts.get(k, 0) + v
-    note = "" if slicks else (f"no region {'darker' if p.polarity == 'dark' else 'brighter'} than the sea background "
-                              f"by >= {threshold:.3f} (noise {noise:.3f}) passed the decoy checks")
-    return Detection(tuple(slicks), tuple(rejected), w, h, p.modality, threshold, noise, note, counts)
+    j = judge(sides, raw, p, (sx, sy), opposite=p.polarity != "both")
+    note = "" if j.slicks else (f"no region {'darker' if p.polarity == 'dark' else 'brighter'} than the sea background "
+                                f"by >= {j.threshold:.3f} (noise {j.noise:.3f}) passed the decoy checks")
+    return Detection(tuple(j.slicks), tuple(j.rejected), w, h, p.modality, j.threshold, j.noise, note, j.counts)
+
+
+def flat_note(smooth: np.ndarray, raw: np.ndarray, dtype: np.dtype) -> str:
+    """Why a frame without contrast (1st to 99th percentile within 2 grey levels / 8 raw counts) shows nothing."""
+    lo, hi = np.percentile(smooth[::3, ::3], (1, 99))
+    if float(hi - lo) < (2.0 if dtype == np.uint8 else 8.0 * 255.0 / 65535.0):
+        return f"frame has no contrast (values {raw.min():.0f}..{raw.max():.0f} of 255)"
+    return ""
 
 
 def slick_mask(detection: Detection) -> np.ndarray:
