@@ -199,16 +199,24 @@ def speed() -> dict[str, Any]:
                 _otsu_contours(frames[i % len(frames)][0])
             return loops
 
+        def oblique() -> int:
+            for i in range(loops):
+                img, pose = frames[i % len(frames)]
+                georeference(detect(img, "oblique"), pose, camera, frame_ref)
+            return loops
+
         threads = cv2.getNumThreads()
         row = {"detect_georef_fps": round(best_rate(ours), 1),
-               "reference_otsu_contours_fps": round(best_rate(reference), 1)}
+               "reference_otsu_contours_fps": round(best_rate(reference), 1),
+               "oblique_detect_georef_fps": round(best_rate(oblique), 1)}
         cv2.setNumThreads(1)
         row.update({"one_thread_detect_georef_fps": round(best_rate(ours), 1),
                     "one_thread_detect_georef_fps_per_cpu_second": round(best_rate(ours, clock=time.process_time), 1),
                     "one_thread_reference_fps_per_cpu_second": round(best_rate(reference, clock=time.process_time), 1)})
         cv2.setNumThreads(threads)
         out[name] = row
-    out["target"] = ">= 200 fps at 1288x964, >= 40 fps at 3840x2160 (detect + georeference, one process)"
+    out["target"] = (">= 200 fps at 1288x964, >= 40 fps at 3840x2160 (detect + georeference, one process, "
+                     "visible modality; oblique reported alongside, no target)")
     return out
 
 

@@ -23,14 +23,25 @@ the constants come from the physics below and were checked on frames rendered by
    from grazing angles, while the far sea brightens gradually) by ``_SKY_MIN_STEP`` L*, and is not further along the oil axis than the rest (a beach, a sand bank
    or oil would be: their a* and b* rise more than their L*). It is
    left out of everything below and reported as a ``sky`` decoy.
-4. **Water background** along the oil axis: on a coarse grid of block medians of the water
-   (sky excluded), a plane plus a smooth correction, refitted while dropping cells on the oil
-   side by more than 1.5 sigma or half the minimum evidence (so a slick covering most of the
-   frame does not drag it), as the ``visible`` background does with grey levels.
-5. **Evidence** = axis - background, in CIELAB units; then the shared pipeline: Otsu's
-   threshold on the positive evidence, never below ``max(min_contrast, k_sigma x noise)``;
-   a wide closing (the Bonn Agreement reports a slick as the outline of its patches, not
-   the patches: ``close_px``), small holes dropped, minimum area, decoy rules.
+4. **Water background**, for each of two cues, the oil axis and darkness alone (-L*: thick
+   black oil on turbid, yellowish water is darker but less yellow than it, so the axis
+   misses it): on a coarse grid of block medians of the water (sky excluded), a plane plus a
+   smooth correction, refitted while dropping cells on the oil side by more than 1.5 sigma or
+   half the minimum evidence, as the ``visible`` background does with grey levels. The first
+   fit starts from the sea-side population when the cells form two clearly separated ones
+   (a slick filling most of the view is not the water).
+5. **Evidence** = the larger of the two departures from their backgrounds, each scaled to its
+   own noise guard; then the shared pipeline (:func:`~groundstation.perception.detect.judge`):
+   Otsu's threshold on the positive evidence, never below ``max(min_contrast, k_sigma x noise)``,
+   with hysteresis down to that guard (a slick thins from its core to sheen at its edges); a
+   wide closing (the Bonn Agreement reports a slick as the outline of its patches, not the
+   patches: ``close_px``), small holes dropped, minimum area, decoy rules (glint, thin/foam,
+   and white hulls, foam, glint on the bright side). Dark hulls are not told from thick oil by
+   colour, so the vessel-by-contrast rule is off in this modality.
+
+Measured on the 25 real photos of ``aerial-oilspillnet`` (docs/perception.md: four design
+variants, each evaluated once): mean IoU 0.16 against 0.25 for plain Otsu on grey. The target
+(Otsu + 0.15) is not met.
 """
 
 from __future__ import annotations
@@ -42,7 +53,7 @@ import cv2
 import numpy as np
 
 from groundstation.perception.detect import (Detection, DetectorParams, Rejected, _Blob, _component_polygons,
-                                             _normalised_smooth, _sea_side_sigma, _to_full, decimate, flat_note,
+                                             _noise_rel, _normalised_smooth, _sea_side_sigma, _to_full, decimate, flat_note,
                                              judge)
 
 _OIL_AXIS = np.array([-1.0, 1.0, 1.0]) / math.sqrt(3.0)  # (L*, a*, b*): darker, redder, yellower
@@ -62,6 +73,14 @@ def _lab(small: np.ndarray, sigma_px: float) -> np.ndarray:
     if sigma_px > 0:
         bgr = cv2.GaussianBlur(bgr, (0, 0), sigma_px)
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2Lab)
+
+
+def _cues(lab: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The directions oil departs from water in, in CIELAB units (higher = more oil-like): the oil
+    axis (true colour: darker, redder, yellower together; white or neutral things, which are
+    "less blue" than the water, do not reach it because they are brighter) and darkness alone
+    (-L*: thick black oil on turbid, yellowish water is darker but less yellow than it)."""
+    return axis, -lab[:, :, 0]
 
 
 def sky_mask(lab: np.ndarray, axis: np.ndarray) -> np.ndarray:
@@ -116,13 +135,7 @@ def water_background(axis: np.ndarray, water: np.ndarray, min_evidence: float) -
     """Robust background of the oil axis over the water (bool mask), evaluated everywhere (see point 4)."""
     rows, cols = _GRID
     h, w = axis.shape
-    bh, bw = max(1, h // rows), max(1, w // cols)
-    cells = np.full((rows, cols), np.nan)
-    for r in range(rows):
-        for c in range(cols):
-            block = axis[r * bh:(r + 1) * bh, c * bw:(c + 1) * bw][water[r * bh:(r + 1) * bh, c * bw:(c + 1) * bw]]
-            if block.size >= 0.5 * bh * bw:
-                cells[r, c] = np.median(block)
+    cells = _water_block_medians(axis, water, rows, cols)
     valid = np.isfinite(cells)
     if valid.sum() < 6:  # too little water for a surface: its median, wherever it is
         return np.full_like(axis, float(np.median(axis[water])) if water.any() else float(np.median(axis)))
@@ -130,7 +143,7 @@ def water_background(axis: np.ndarray, water: np.ndarray, min_evidence: float) -
     yy, xx = np.mgrid[0:rows, 0:cols]
     design = np.column_stack((np.ones(rows * cols), (xx.ravel() - (cols - 1) / 2) / (cols / 2),
                               (yy.ravel() - (rows - 1) / 2) / (rows / 2)))
-    keep, corr, trend = valid.copy(), np.zeros_like(z), np.zeros_like(z)
+    keep, corr, trend = _sea_side_population(cells, valid, min_evidence), np.zeros_like(z), np.zeros_like(z)
     for _ in range(3):
         coef, *_ = np.linalg.lstsq(design[keep.ravel()], (z - corr).ravel()[keep.ravel()], rcond=None)
         trend = (design @ coef).reshape(z.shape)
@@ -142,6 +155,39 @@ def water_background(axis: np.ndarray, water: np.ndarray, min_evidence: float) -
         keep = new_keep
         corr = _normalised_smooth(z - trend, keep, 1.5)
     return cv2.resize((trend + corr).astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+
+
+def _water_block_medians(values: np.ndarray, water: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """Median of the water pixels of each of rows x cols blocks (NaN where under half the block is water)."""
+    h, w = values.shape
+    bh, bw = max(1, h // rows), max(1, w // cols)
+    blocks = np.where(water, values, np.nan)[:rows * bh, :cols * bw].reshape(rows, bh, cols, bw)
+    flat = np.sort(blocks.transpose(0, 2, 1, 3).reshape(rows, cols, -1), axis=2)  # NaN (not water) sort last
+    count = np.count_nonzero(water[:rows * bh, :cols * bw].reshape(rows, bh, cols, bw), axis=(1, 3))
+    lo = np.take_along_axis(flat, np.maximum(count - 1, 0)[:, :, None] // 2, axis=2)[:, :, 0]
+    hi = np.take_along_axis(flat, (count // 2)[:, :, None], axis=2)[:, :, 0]
+    return np.where(count >= 0.5 * bh * bw, 0.5 * (lo.astype(np.float64) + hi), np.nan)
+
+
+def _sea_side_population(cells: np.ndarray, valid: np.ndarray, min_evidence: float) -> np.ndarray:
+    """The cells the first fit starts from: all valid ones, or, when they form two populations
+    (Otsu) whose means differ by at least ``min_evidence``, those on the sea side, however few.
+
+    Oil is what departs from the water towards oil's side, so of two populations the water is
+    the less oil-like one, whichever covers more of the frame: a slick filling 85 % of the view
+    would otherwise be taken for the water and the water for a bright patch.
+    """
+    values = cells[valid]
+    lo, hi = float(values.min()), float(values.max())
+    if hi - lo < min_evidence:
+        return valid.copy()
+    scaled = np.round((values - lo) * (255.0 / (hi - lo))).astype(np.uint8).reshape(1, -1)
+    t, _ = cv2.threshold(scaled, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    cut = lo + t * (hi - lo) / 255.0
+    low, high = values[values <= cut], values[values > cut]
+    if low.size < 3 or high.size == 0 or float(high.mean() - low.mean()) < min_evidence:
+        return valid.copy()
+    return valid & (np.where(valid, cells, np.inf) <= cut)
 
 
 def _sky_rejections(sky: np.ndarray, scale: tuple[float, float]) -> list[Rejected]:
@@ -165,18 +211,24 @@ def detect_oblique(img: np.ndarray, p: DetectorParams) -> Detection:
     lum = lab[:, :, 0] * 2.55  # 0..255, for the no-contrast and saturation checks
     if (note := flat_note(lum, lum, img.dtype)):
         return replace(empty, note=note)
-    axis = lab.reshape(-1, 3) @ _OIL_AXIS.astype(np.float32)
-    axis = axis.reshape(lab.shape[:2])
+    axis = (lab.reshape(-1, 3) @ _OIL_AXIS.astype(np.float32)).reshape(lab.shape[:2])
     sky = sky_mask(lab, axis)
     water = ~sky
     if water.mean() < 0.1:
         return replace(empty, note=f"frame is {sky.mean():.0%} sky: too little water to look at")
-    evidence = axis - water_background(axis, water, p.min_contrast)
-    evidence[sky] = 0.0
+    evidence = np.full(axis.shape, -np.inf, np.float32)
+    for cue in _cues(lab, axis):
+        # each cue in units of its own guard (times min_contrast, so the threshold keeps CIELAB-like
+        # units): the max of two noisy cues would otherwise hide the noise on the sea side
+        departure = cue - water_background(cue, water, p.min_contrast)
+        departure[sky] = 0.0
+        guard = max(p.min_contrast, p.k_sigma * _noise_rel(departure))
+        np.maximum(evidence, departure * np.float32(p.min_contrast / guard), out=evidence)
     j = judge((evidence,), lum, p, (sx, sy), opposite=True)
     if sky.any():
         sky_rej = _sky_rejections(sky, (sx, sy))
         j.add(sky_rej, {"sky": len(sky_rej)})
     note = "" if j.slicks else (f"no region departing from the water's colour towards oil's (darker, browner) by "
-                                f">= {j.threshold:.1f} CIELAB units (noise {j.noise:.1f}) passed the decoy checks")
+                                f">= {j.threshold:.1f} (CIELAB units scaled to each cue's guard, noise {j.noise:.1f}) "
+                                f"passed the decoy checks")
     return Detection(tuple(j.slicks), tuple(j.rejected), w, h, p.modality, j.threshold, j.noise, note, j.counts)

@@ -143,7 +143,7 @@ def test_unusable_frames_raise_a_clear_error(frame: object, match: str) -> None:
     ("grey noise 16 bit", np.random.default_rng(1).integers(0, 65536, (240, 320), dtype=np.uint16)),
 ])
 def test_degenerate_frames_give_an_empty_result_with_a_reason(name: str, frame: np.ndarray) -> None:
-    for modality in ("visible", "sar", "thermal"):
+    for modality in ("visible", "sar", "thermal", "oblique"):
         det = detect(frame, modality)
         assert not det.slicks, f"{name} / {modality}: {det.counts}"
         assert det.note
