@@ -237,13 +237,13 @@ F2C_TARGET = 0.995
 def _f2c_row(geom: shapely.Geometry, launch: tuple[float, float], f2c_m: float, **kwargs: Any) -> tuple[dict, Any]:
     """Route (first swath start -> last swath end, transits, no launch), coverage (strips of width L around
     every spray leg, metrics.coverage_metrics) and swath count of one boustrophedon_legs call."""
-    from groundstation.planning.metrics import coverage_metrics, strip_polygons
+    from groundstation.planning.metrics import coverage_metrics, spray_footprints
 
     t0 = time.process_time()
     legs = boustrophedon_legs(geom, F2C_SWATH_M, launch, STORK_I, **kwargs)
     cpu_ms = 1e3 * (time.process_time() - t0)
     route_m = float(leg_lengths_m(legs.path_xy()).sum())
-    covered = coverage_metrics(geom, strip_polygons(legs.starts, legs.ends, F2C_SWATH_M), legs.path_xy(),
+    covered = coverage_metrics(geom, spray_footprints(legs.starts, legs.ends, F2C_SWATH_M), legs.path_xy(),
                                legs.spray_on(), STORK_I)["coverage"]
     return ({"route_m": route_m, "ratio_to_f2c": route_m / f2c_m, "coverage": covered, "swaths": len(legs),
              "sweep_angle_deg": legs.sweep_angle_deg, "plan_cpu_ms": cpu_ms}, legs)

@@ -85,6 +85,9 @@ def _uav_arguments(g: argparse._ArgumentGroup) -> None:
                    help="actuator = MAV_CMD_DO_SET_ACTUATOR (187) param1 1/0; servo = DO_SET_SERVO (183)")
     g.add_argument("--sprayer-channel", type=int, default=9, help="servo output for --sprayer-command servo")
     g.add_argument("--application-rate-kg-ha", type=float, default=5.0, help="powder per hectare of oil")
+    g.add_argument("--coverage-target", type=float, default=1.0, metavar="FRACTION",
+                   help="boustrophedon: let the legs stop short of the tips down to this covered fraction of the "
+                        "oil, the sprayer kept on through the turns at the tips (e.g. 0.995; default 1: all of it)")
     g.add_argument("--payload-kg", type=float, default=None, help="powder per sortie (profile: 4.9, STORK I)")
     g.add_argument("--endurance-min", type=float, default=None, help="flight time per sortie (profile: 25)")
     g.add_argument("--uav-speed-mps", type=float, default=None, help="cruise speed (profile: 5)")
@@ -179,7 +182,8 @@ def _vehicles(args: argparse.Namespace) -> tuple[VehicleProfile, VehicleProfile]
 def _params(args: argparse.Namespace, asv: VehicleProfile) -> tuple[CoverageParams, BorderParams]:
     coverage = CoverageParams(spray_height_m=args.spray_height_m, nozzle_half_angle_deg=args.nozzle_half_angle_deg,
                               swath_width_m=args.swath_width_m, method=args.uav_method,
-                              application_rate_kg_per_ha=args.application_rate_kg_ha)
+                              application_rate_kg_per_ha=args.application_rate_kg_ha,
+                              coverage_target=args.coverage_target)
     border = BorderParams(border_offset_m=args.border_offset_m, spacing_m=asv.min_wp_spacing_m,
                           method=args.asv_method, tangential_force=args.tangential_force,
                           clockwise=not args.counter_clockwise, sprinkler_servo=args.sprinkler_servo)

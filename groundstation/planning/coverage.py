@@ -40,7 +40,8 @@ from shapely.geometry.base import BaseGeometry
 
 from groundstation.errors import GeometryError, InputError, PlanningError
 from groundstation.model import STORK_I, CoveragePlan, CoverageParams, Spill, VehicleProfile
-from groundstation.planning.metrics import as_multipolygon, leg_lengths_m, leg_times_s, mission_time_s
+from groundstation.planning.metrics import (OVERLAY_GRID_M, as_multipolygon, covered_area_m2, leg_lengths_m, leg_times_s,
+                                            mission_time_s, strip_polygons, turn_wedges)
 
 #: Coarse sweep-angle step of the search, degrees; the best few are refined to REFINE_STEP_DEG.
 COARSE_STEP_DEG = 10.0
@@ -599,6 +600,11 @@ TRIM_MIN_LEG_FRACTION = 0.25
 TRIM_BISECTIONS = 20
 #: Safety margin of the trimming below the coverage target, as a fraction of the oil area.
 TRIM_MARGIN = 1e-6
+#: Sprayed turns (coverage-target mode): grids trimmed again with the sprayer on through the turns,
+#: measure-and-trim rounds, and the share of a measured surplus handed back to the budget.
+TURN_CANDIDATES = 3
+TURN_ITERATIONS = 3
+TURN_SLACK_FRACTION = 0.9
 
 
 def _area_left_of(pieces: np.ndarray, owner: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -641,7 +647,9 @@ def _area_left_of(pieces: np.ndarray, owner: np.ndarray, x: np.ndarray) -> np.nd
 
 
 def trim_legs(geometry: BaseGeometry, legs: SprayLegs, swath_width_m: float, coverage_target: float,
-              step_m: float | None = None, max_depth_m: float | None = None) -> tuple[SprayLegs, float]:
+              step_m: float | None = None, max_depth_m: float | None = None,
+              turns: np.ndarray | None = None,
+              measure: Callable[[SprayLegs], float] | None = None) -> tuple[SprayLegs, float]:
     """Shorten ordered legs at their ends, as far as ``coverage_target`` (a fraction of the oil area) allows.
 
     Returns the trimmed legs (same order) and the fraction of the oil their strips cover.
@@ -658,6 +666,14 @@ def trim_legs(geometry: BaseGeometry, legs: SprayLegs, swath_width_m: float, cov
     exactly by a dynamic programme over the depths; the price is bisected to the
     smallest one whose loss fits the budget (covered area - target x oil area): the
     largest route saving per lost m2 first, as far as the target allows.
+
+    ``turns`` (one flag per transit) marks transits the sprayer stays on along (see
+    :func:`with_turns`): the UAV turns over those leg ends with the sprayer on, so the disk
+    of radius L/2 there is sprayed and the oil it holds is not lost by the trim (the
+    transit's own strip is left out: a lower bound). ``measure`` (trimmed legs -> covered
+    fraction, exact) then checks each result: the measured surplus over the target is handed
+    back to the budget, :data:`TURN_ITERATIONS` rounds, and the shortest route measured at or
+    above the target is returned with its measured fraction.
     """
     m = len(legs)
     if m == 0:
@@ -682,6 +698,14 @@ def trim_legs(geometry: BaseGeometry, legs: SprayLegs, swath_width_m: float, cov
     pieces = shapely.intersection(frame, shapely.box(minx - 1.0, a[:, 1] - half, maxx + 1.0, a[:, 1] + half))
     loss = np.abs(_area_left_of(pieces, leg, np.maximum(x0[:, None], pos_x))
                   - _area_left_of(pieces, leg, np.minimum(x0[:, None], pos_x)))
+    if turns is not None and m > 1:
+        joint = np.zeros(2 * m, bool)
+        joint[1:-1:2] = joint[2::2] = np.asarray(turns, bool)
+        for end in np.flatnonzero(joint):                           # the disk at the joint keeps its oil
+            given_up = shapely.intersection(pieces[leg[end]], shapely.box(
+                np.minimum(x0[end], pos_x[end]), y[end] - half, np.maximum(x0[end], pos_x[end]), y[end] + half))
+            disks = shapely.buffer(shapely.points(pos_x[end], np.full(len(depth), y[end])), half, quad_segs=8)
+            loss[end] = np.maximum(loss[end] - shapely.area(shapely.intersection(given_up, disks)), 0.0)
     loss = np.maximum.accumulate(loss, axis=1)                      # monotone against round-off
     starts_x, ends_x = x0[0::2, None], x0[1::2, None]
     covered = float(np.abs(_area_left_of(pieces, np.arange(m), ends_x)
@@ -725,23 +749,44 @@ def trim_legs(geometry: BaseGeometry, legs: SprayLegs, swath_width_m: float, cov
     def lost(k: np.ndarray) -> float:
         return float(loss[np.arange(2 * m), k].sum())
 
-    lo_mu, hi_mu = 0.0, 1.0
-    k_at = solve(hi_mu)
-    while lost(k_at) > budget_m2 and hi_mu < 1e9:
-        hi_mu *= 4.0
+    def fit(budget: float) -> np.ndarray | None:
+        """Depths at the smallest price whose loss fits ``budget`` (None when none does)."""
+        lo_mu, hi_mu = 0.0, 1.0
         k_at = solve(hi_mu)
-    if lost(k_at) > budget_m2:
-        return legs, covered / oil_m2
-    for _ in range(TRIM_BISECTIONS):                                # the smallest price within the budget
-        mid = 0.5 * (lo_mu + hi_mu)
-        k = solve(mid)
-        if lost(k) <= budget_m2:
-            hi_mu, k_at = mid, k
-        else:
-            lo_mu = mid
-    moved = np.column_stack([pos_x[np.arange(2 * m), k_at], y]).reshape(m, 2, 2)
-    return (SprayLegs(moved[:, 0] @ rot.T, moved[:, 1] @ rot.T, legs.sweep_angle_deg),
-            (covered - lost(k_at)) / oil_m2)
+        while lost(k_at) > budget and hi_mu < 1e9:
+            hi_mu *= 4.0
+            k_at = solve(hi_mu)
+        if lost(k_at) > budget:
+            return None
+        for _ in range(TRIM_BISECTIONS):
+            mid = 0.5 * (lo_mu + hi_mu)
+            k = solve(mid)
+            if lost(k) <= budget:
+                hi_mu, k_at = mid, k
+            else:
+                lo_mu = mid
+        return k_at
+
+    def moved(k: np.ndarray) -> SprayLegs:
+        xy = np.column_stack([pos_x[np.arange(2 * m), k], y]).reshape(m, 2, 2)
+        return SprayLegs(xy[:, 0] @ rot.T, xy[:, 1] @ rot.T, legs.sweep_angle_deg)
+
+    if measure is None:
+        k_at = fit(budget_m2)
+        return (legs, covered / oil_m2) if k_at is None else (moved(k_at), (covered - lost(k_at)) / oil_m2)
+    best: tuple[float, SprayLegs, float] | None = None
+    slack = 0.0
+    for _ in range(TURN_ITERATIONS):
+        k_at = fit(budget_m2 + slack)
+        if k_at is None:
+            break
+        trimmed = moved(k_at)
+        fraction = measure(trimmed)
+        route = float(leg_lengths_m(trimmed.path_xy()).sum())
+        if fraction >= coverage_target and (best is None or route < best[0]):
+            best = (route, trimmed, fraction)
+        slack += TURN_SLACK_FRACTION * (fraction - coverage_target) * oil_m2
+    return (legs, measure(legs)) if best is None else (best[1], best[2])
 
 
 # ------------------------------------------------------------------ sweep-angle search
@@ -857,18 +902,82 @@ def _min_width_angle_deg(geometry: BaseGeometry) -> float:
     return float(np.degrees(np.arctan2(longest[1], longest[0])) % 180.0)
 
 
-def _extend(legs: SprayLegs, lead_m: float) -> SprayLegs:
-    """The legs lengthened by ``lead_m`` at both ends (the lead-in and lead-out)."""
+def _extend(legs: SprayLegs, lead_m: float, turns: np.ndarray | None = None) -> SprayLegs:
+    """The legs lengthened by ``lead_m`` at both ends (the lead-in and lead-out), except at the
+    ends joined by a sprayed transit (``turns``, one flag per transit): the sprayer stays on there."""
     if lead_m == 0.0 or len(legs) == 0:
         return legs
     d = legs.ends - legs.starts
     unit = d / np.maximum(np.hypot(*d.T), 1e-12)[:, None]
-    return SprayLegs(legs.starts - lead_m * unit, legs.ends + lead_m * unit, legs.sweep_angle_deg)
+    lead_in = np.full(len(legs), float(lead_m))
+    lead_out = lead_in.copy()
+    if turns is not None:
+        lead_out[:-1][turns] = 0.0
+        lead_in[1:][turns] = 0.0
+    return SprayLegs(legs.starts - lead_in[:, None] * unit, legs.ends + lead_out[:, None] * unit,
+                     legs.sweep_angle_deg)
+
+
+def sprayable_turns(geometry: BaseGeometry, legs: SprayLegs, swath_width_m: float) -> np.ndarray:
+    """Transits (one flag each, flight order) the sprayer may stay on along: between legs of
+    adjacent bands, the transit nowhere farther than L/2 from oil (a turn at a tip of the
+    slick, not a hop across a hole, a bay or open water)."""
+    if len(legs) < 2:
+        return np.zeros(0, bool)
+    rot = _rotation(legs.sweep_angle_deg)
+    y = (legs.starts @ rot)[:, 1]
+    dy = np.abs(np.diff(y))
+    adjacent = (dy > 0.5 * swath_width_m) & (dy < (1.0 + 1e-6) * swath_width_m)
+    near = shapely.buffer(geometry, swath_width_m / 2.0 + 1e-6)
+    shapely.prepare(near)
+    hops = shapely.linestrings(np.stack([legs.ends[:-1], legs.starts[1:]], axis=1))
+    return adjacent & shapely.covers(near, hops)
+
+
+def with_turns(legs: SprayLegs, turns: np.ndarray) -> SprayLegs:
+    """The legs with every flagged transit made a spray leg of its own (the sprayer stays on from
+    one leg through the transit into the next; the mission then switches it only at the ends)."""
+    turns = np.asarray(turns, bool)
+    if not turns.any():
+        return legs
+    starts, ends = [legs.starts[:1]], [legs.ends[:1]]
+    for i in range(1, len(legs)):
+        if turns[i - 1]:
+            starts.append(legs.ends[i - 1 : i])
+            ends.append(legs.starts[i : i + 1])
+        starts.append(legs.starts[i : i + 1])
+        ends.append(legs.ends[i : i + 1])
+    return SprayLegs(np.concatenate(starts), np.concatenate(ends), legs.sweep_angle_deg)
+
+
+def covered_fraction(geometry: BaseGeometry, legs: SprayLegs, swath_width_m: float) -> float:
+    """Fraction of the oil under the legs' footprints (strips and turn wedges, :func:`swath_union`)."""
+    return covered_area_m2(geometry, swath_union(legs, swath_width_m)) / float(geometry.area)
+
+
+def _with_sprayed_turns(geom: MultiPolygon, legs: SprayLegs, swath_width_m: float, lead: float,
+                        coverage_target: float) -> SprayLegs | None:
+    """Trim ordered (untrimmed) legs keeping the sprayer on through the turns at the slick's tips.
+
+    The trimming counts the turn disks (:func:`trim_legs` with ``turns``) and each result is
+    measured exactly (strips of the legs and of the sprayed transits, turn wedges). Returns the
+    legs with their sprayed transits, or None when no grid reaches the target this way.
+    """
+    turns = sprayable_turns(geom, legs, swath_width_m)
+    if not turns.any():
+        return None
+
+    def flown(trimmed: SprayLegs) -> SprayLegs:
+        return with_turns(_extend(trimmed, lead, turns), turns)
+
+    trimmed, fraction = trim_legs(geom, legs, swath_width_m, coverage_target, turns=turns,
+                                  measure=lambda t: covered_fraction(geom, flown(t), swath_width_m))
+    return flown(trimmed) if fraction >= coverage_target else None
 
 
 def _target_candidates(geom: MultiPolygon, swath_width_m: float, lead: float, launch: np.ndarray,
                        profile: VehicleProfile, sweep_angle_deg: float | None, objective: Objective,
-                       coverage_target: float) -> list[tuple[float, SprayLegs]]:
+                       coverage_target: float, spray_turns: bool = True) -> list[tuple[float, SprayLegs]]:
     """(cost, ordered legs) of the coverage-target mode: legs trimmed down to ``coverage_target``.
 
     Angles: along the long side of the minimum rotated rectangle (the fewest bands), the
@@ -877,7 +986,9 @@ def _target_candidates(geom: MultiPolygon, swath_width_m: float, lead: float, la
     placed in :data:`TARGET_PHASES` positions, with the fewest bands covering the
     extent and with one band less (its uncovered slivers count against the target);
     each grid's legs are ordered, then trimmed (:func:`trim_legs`) on the exact outline,
-    then given their lead. Grids that cannot reach the target are dropped; if none
+    then given their lead. With ``spray_turns`` the :data:`TURN_CANDIDATES` best grids are
+    trimmed again with the sprayer kept on through the turns at the slick's tips
+    (:func:`_with_sprayed_turns`). Grids that cannot reach the target are dropped; if none
     can, the full-coverage grid is kept.
     """
     if sweep_angle_deg is not None:
@@ -890,6 +1001,7 @@ def _target_candidates(geom: MultiPolygon, swath_width_m: float, lead: float, la
                                   REFINE_STEP_DEG / 2)
     out: list[tuple[float, SprayLegs]] = []
     fallback: list[tuple[float, SprayLegs]] = []
+    untrimmed: list[tuple[float, SprayLegs]] = []
     for i, angle in enumerate(angles):
         for fewer in (0, 1):
             for phase in TARGET_PHASES:
@@ -897,13 +1009,20 @@ def _target_candidates(geom: MultiPolygon, swath_width_m: float, lead: float, la
                 if len(band) > EXTRA_CANDIDATE_MAX_LEGS and (i > 0 or phase != 0.5):
                     continue  # a big slick: one angle, centred grids only
                 a, b, _ = order_legs(band, s, e, angle, launch, profile, objective)
-                legs, covered = trim_legs(geom, SprayLegs(a, b, angle % 180.0), swath_width_m, coverage_target)
+                ordered = SprayLegs(a, b, angle % 180.0)
+                legs, covered = trim_legs(geom, ordered, swath_width_m, coverage_target)
                 legs = _extend(legs, lead)
                 cost = _tour_cost(legs.starts, legs.ends, launch, profile, objective)
                 if covered >= coverage_target:
                     out.append((cost, legs))
+                    untrimmed.append((cost, ordered))
                 elif fewer == 0 and phase == 0.5:
                     fallback.append((cost, legs))
+    if spray_turns:  # the best few grids again, the sprayer on through the turns at the tips
+        for _, ordered in sorted(untrimmed, key=lambda c: c[0])[:TURN_CANDIDATES]:
+            legs = _with_sprayed_turns(geom, ordered, swath_width_m, lead, coverage_target)
+            if legs is not None:
+                out.append((_tour_cost(legs.starts, legs.ends, launch, profile, objective), legs))
     return out or fallback
 
 
@@ -966,16 +1085,28 @@ def boustrophedon_candidates(spill_geometry: BaseGeometry, swath_width_m: float,
 
 
 def swath_union(legs: SprayLegs, swath_width_m: float) -> BaseGeometry:
-    """Union of the strips of legs all parallel to the sweep, built in the sweep frame.
+    """Union of the legs' sprayed footprints (:func:`~groundstation.planning.metrics.spray_footprints`).
 
-    There the strips are axis-aligned rectangles whose shared band edges are the very
-    same floats (bands snapped to one grid), which floating-point overlay unions
-    robustly and fast; the union is rotated back to ENU.
+    The strips of legs parallel to the sweep are built in the sweep frame: there they are
+    axis-aligned rectangles whose shared band edges are the very same floats (bands snapped
+    to one grid), which floating-point overlay unions robustly and fast; the union is
+    rotated back to ENU. Sprayed transits (not parallel) and turn wedges are added to it.
     """
     if len(legs) == 0:
         return MultiPolygon()
     rot = _rotation(legs.sweep_angle_deg)
     a, b = legs.starts @ rot, legs.ends @ rot
+    parallel = np.abs(b[:, 1] - a[:, 1]) <= 1e-9 * np.maximum(np.abs(b[:, 0] - a[:, 0]), 1.0)
+    extra = strip_polygons(legs.starts[~parallel], legs.ends[~parallel], swath_width_m)
+    extra += turn_wedges(legs.starts, legs.ends, swath_width_m)
+    if extra:  # sprayed transits and turns: the parallel strips' union, then the rest
+        bands = swath_union(SprayLegs(legs.starts[parallel], legs.ends[parallel], legs.sweep_angle_deg),
+                            swath_width_m)
+        extra_union = shapely.union_all(np.asarray(extra, dtype=object))
+        try:
+            return shapely.union(bands, extra_union)
+        except shapely.errors.GEOSException:  # float overlay failed: snap-rounded (see metrics.OVERLAY_GRID_M)
+            return shapely.union(bands, extra_union, grid_size=OVERLAY_GRID_M)
     y0 = a[0, 1] - swath_width_m / 2.0
     k = np.round((a[:, 1] - y0 - swath_width_m / 2.0) / swath_width_m).astype(int)
     lo, hi = np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0])
@@ -1014,4 +1145,4 @@ def plan_coverage(spill: Spill, uav: VehicleProfile, params: CoverageParams,
 
 __all__ = ["SprayLegs", "Objective", "mission_time_objective", "route_length_objective", "layers_coverage", "boustrophedon_coverage", "boustrophedon_legs",
            "boustrophedon_candidates", "plan_coverage",
-           "band_legs", "order_legs", "trim_legs", "swath_union", "boustrophedon_cells", "two_opt", "best_sweep_angle_deg", "check_coverage_inputs"]
+           "band_legs", "order_legs", "trim_legs", "swath_union", "sprayable_turns", "with_turns", "covered_fraction", "boustrophedon_cells", "two_opt", "best_sweep_angle_deg", "check_coverage_inputs"]

@@ -432,6 +432,44 @@ def strip_polygons(starts: np.ndarray, ends: np.ndarray, swath_width_m: float) -
     return list(shapely.polygons(np.stack([a + n, b + n, b - n, a - n], axis=1)))
 
 
+def turn_wedges(starts: np.ndarray, ends: np.ndarray, swath_width_m: float) -> list[Polygon]:
+    """What the sprayer adds where one spray leg ends and the next starts at the same point.
+
+    There the sprayer stays on while the UAV turns over the joint, so the disk of radius
+    L/2 around it is sprayed (the thesis' cone covers a disk of radius L/sqrt(2) there; the
+    flat strips leave a wedge of it on the outer side of the turn). Returns that disk less
+    the two strips, where not empty (so double-sprayed area is not inflated); straight
+    joins add nothing.
+
+    >>> a, b = np.array([[0.0, 0.0], [10.0, 0.0]]), np.array([[10.0, 0.0], [10.0, 10.0]])
+    >>> round(turn_wedges(a, b, 4.0)[0].area, 2)  # a quarter of the disk of radius 2
+    3.14
+    """
+    a, b = np.asarray(starts, float).reshape(-1, 2), np.asarray(ends, float).reshape(-1, 2)
+    if len(a) < 2:
+        return []
+    joint = np.flatnonzero(np.hypot(*(b[:-1] - a[1:]).T) <= 1e-6)
+    if len(joint) == 0:
+        return []
+    d_in, d_out = b[joint] - a[joint], b[joint + 1] - a[joint + 1]
+    cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
+    norms = np.maximum(np.hypot(*d_in.T) * np.hypot(*d_out.T), 1e-12)
+    turning = np.abs(cross) / norms > 1e-9
+    joint = joint[turning | (np.einsum("ij,ij->i", d_in[turning | ~turning], d_out) < 0)]
+    if len(joint) == 0:
+        return []
+    strips = np.asarray(strip_polygons(a, b, swath_width_m), dtype=object)
+    disks = shapely.buffer(shapely.points(b[joint]), swath_width_m / 2.0, quad_segs=16)
+    wedges = shapely.difference(shapely.difference(disks, strips[joint]), strips[joint + 1])
+    return [w for w in wedges if not w.is_empty and w.area > 1e-9]
+
+
+def spray_footprints(starts: np.ndarray, ends: np.ndarray, swath_width_m: float) -> list[Polygon]:
+    """Sprayed footprints of consecutive spray legs: the flat strip of every leg plus the
+    :func:`turn_wedges` where the sprayer stays on through a turn."""
+    return strip_polygons(starts, ends, swath_width_m) + turn_wedges(starts, ends, swath_width_m)
+
+
 def as_multipolygon(geom: BaseGeometry) -> MultiPolygon:
     """Any polygonal geometry as a MultiPolygon (non-polygon parts dropped)."""
     parts = [g for g in shapely.get_parts(geom) if isinstance(g, Polygon) and not g.is_empty]
@@ -439,4 +477,4 @@ def as_multipolygon(geom: BaseGeometry) -> MultiPolygon:
 
 
 __all__ = ["coverage_metrics", "mission_time_s", "border_metrics", "clearance_m", "double_sprayed_m2",
-           "turn_angles_deg", "leg_lengths_m", "rest_to_rest_time_s", "strip_polygon", "strip_polygons", "sprayed_union", "covered_area_m2", "as_multipolygon"]
+           "turn_angles_deg", "leg_lengths_m", "rest_to_rest_time_s", "strip_polygon", "strip_polygons", "turn_wedges", "spray_footprints", "sprayed_union", "covered_area_m2", "as_multipolygon"]

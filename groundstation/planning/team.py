@@ -27,7 +27,7 @@ from groundstation.errors import InputError, PlanningError
 from groundstation.model import (BorderParams, CoveragePlan, CoverageParams, Plan, Sortie, Spill,
                                  VehicleProfile, Waypoint)
 from groundstation.planning.metrics import (as_multipolygon, coverage_metrics, leg_lengths_m, leg_times_s,
-                                            strip_polygons)
+                                            spray_footprints, sprayed_union, turn_wedges)
 
 if TYPE_CHECKING:
     from groundstation.planning.coverage import SprayLegs
@@ -237,8 +237,12 @@ def plan_from_legs(oil: BaseGeometry, legs: SprayLegs, uav: VehicleProfile, para
     sorties = tuple(_sortie(p, w, uav, params, float(t), float(d))
                     for p, w, t, d in zip(pieces, wps, durations, lengths))
     flat = [piece for p in pieces for piece in p]
-    strip_polys = strip_polygons(legs.starts, legs.ends, params.swath_m)
-    sprayed = swath_union(legs, params.swath_m)
+    strip_polys = [fp for p in pieces for fp in spray_footprints(np.array([a for a, _ in p]).reshape(-1, 2),
+                                                                  np.array([b for _, b in p]).reshape(-1, 2),
+                                                                  params.swath_m)]
+    # the fast union of the legs' footprints, unless a sortie may end at a sprayed turn (then the turn is not sprayed)
+    sprayed = (sprayed_union(strip_polys) if len(pieces) > 1 and turn_wedges(legs.starts, legs.ends, params.swath_m)
+               else swath_union(legs, params.swath_m))
     metrics = coverage_metrics(oil, strip_polys, path_xy, spray_on, uav,
                                climb_m=2.0 * params.spray_height_m * len(sorties), sprayed=sprayed)
     metrics.update(sorties=len(sorties), product_kg=float(sum(s.product_kg for s in sorties)),

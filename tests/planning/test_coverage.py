@@ -20,9 +20,10 @@ from groundstation.geo import leixoes
 from groundstation.planning.coverage import (LEAD_FRACTION, SprayLegs, band_legs, boustrophedon_cells,
                                              boustrophedon_coverage, boustrophedon_legs, check_coverage_inputs,
                                              layers_coverage, mission_time_objective, order_legs, plan_coverage,
-                                             route_length_objective, swath_union, trim_legs)
-from groundstation.planning.metrics import (as_multipolygon, coverage_metrics, leg_lengths_m, sprayed_union,
-                                            strip_polygons)
+                                             route_length_objective, sprayable_turns, swath_union, trim_legs,
+                                             with_turns)
+from groundstation.planning.metrics import (as_multipolygon, coverage_metrics, leg_lengths_m, spray_footprints,
+                                            sprayed_union, strip_polygons)
 
 L = CoverageParams().swath_m
 
@@ -247,7 +248,7 @@ def test_gallery_multipolygon_touching_parts_is_planned() -> None:
 F2C_ROUTE_M = {"a_ellipse": 10_200.0, "b_U_concave": 16_995.0, "c_hole": 12_519.0}
 #: Route / Fields2Cover route of the coverage-target mode (99.5 %), as measured (docs/coverage.md), + 0.2 %.
 #: Issue #2 asks for <= 1.0: met on b_U_concave only.
-F2C_TARGET_RATIO_MAX = {"a_ellipse": 1.007, "b_U_concave": 0.996, "c_hole": 1.012}
+
 
 
 def _f2c_slick(name: str) -> shapely.Geometry:
@@ -260,9 +261,9 @@ def _f2c_slick(name: str) -> shapely.Geometry:
 
 
 def _strip_coverage(geom: shapely.Geometry, legs: SprayLegs, swath_m: float) -> float:
-    """Coverage as the plan metrics measure it: strips of width L around every spray leg."""
+    """Coverage as the plan metrics measure it: strips of width L around every spray leg, turn wedges."""
     path = legs.path_xy()
-    return coverage_metrics(geom, strip_polygons(legs.starts, legs.ends, swath_m), path, legs.spray_on(),
+    return coverage_metrics(geom, spray_footprints(legs.starts, legs.ends, swath_m), path, legs.spray_on(),
                             STORK_I)["coverage"]
 
 
@@ -279,15 +280,15 @@ def test_fields2cover_reference_slicks(name: str) -> None:
 
 @pytest.mark.parametrize("name", sorted(F2C_ROUTE_M))
 def test_fields2cover_comparison_at_coverage_target(name: str) -> None:
-    """Issue #2's comparison: coverage >= 99.5 % (strips of width L, metrics.coverage_metrics) with the
-    coverage-target mode (route objective, no lead); the route against Fields2Cover's straight-transit
-    figure, at most the measured ratio (<= 1.0 on b_U_concave only, see docs/coverage.md)."""
+    """Issue #2's comparison: coverage >= 99.5 % (metrics.coverage_metrics on metrics.spray_footprints:
+    strips of width L, turn wedges where the sprayer stays on) with the coverage-target mode (route
+    objective, no lead) and a route no longer than Fields2Cover's straight-transit figure."""
     geom = _f2c_slick(name)
     legs = boustrophedon_legs(geom, 8.0, launch_below(geom), objective=route_length_objective, lead_m=0.0,
                               coverage_target=0.995)
     assert _strip_coverage(geom, legs, 8.0) >= 0.995
     ratio = leg_lengths_m(legs.path_xy()).sum() / F2C_ROUTE_M[name]
-    assert ratio <= F2C_TARGET_RATIO_MAX[name]
+    assert ratio <= 1.0
     full = boustrophedon_legs(geom, 8.0, launch_below(geom), objective=route_length_objective, lead_m=0.0)
     assert ratio < leg_lengths_m(full.path_xy()).sum() / F2C_ROUTE_M[name] - 0.01  # >= 1 % shorter than 100 %
 
@@ -325,3 +326,51 @@ def test_coverage_target_plan_keeps_the_target_and_its_lead() -> None:
 def test_coverage_target_must_be_a_fraction(target: float) -> None:
     with pytest.raises(InputError, match="coverage target"):
         boustrophedon_legs(box(0, 0, 100, 100), L, (0.0, 0.0), coverage_target=target)
+
+
+def _sprayed_chains(legs: SprayLegs) -> list[list[np.ndarray]]:
+    """The flown path cut where the sprayer switches: one polyline per continuously sprayed stretch."""
+    chains: list[list[np.ndarray]] = []
+    for i in range(len(legs)):
+        if chains and np.allclose(chains[-1][-1], legs.starts[i], atol=1e-6):
+            chains[-1].append(legs.ends[i])
+        else:
+            chains.append([legs.starts[i], legs.ends[i]])
+    return chains
+
+
+@pytest.mark.parametrize("name", sorted(F2C_ROUTE_M))
+def test_sprayed_turns_footprint_is_the_flown_polyline_buffered(name: str) -> None:
+    """The footprint the coverage-target mode counts (strips + turn wedges) is, independently, shapely's
+    buffer of every continuously sprayed polyline with flat ends and round joins (the UAV turning over the
+    joint with the sprayer on); the mission switches the sprayer only at the ends of those polylines; no
+    sprayed transit strays farther than L/2 from oil (never across the hole or open water)."""
+    geom = _f2c_slick(name)
+    legs = boustrophedon_legs(geom, 8.0, launch_below(geom), objective=route_length_objective, lead_m=0.0,
+                              coverage_target=0.995)
+    chains = _sprayed_chains(legs)
+    assert len(chains) < len(legs)  # the mode did keep the sprayer on through turns
+    flown = shapely.union_all([shapely.LineString(c).buffer(4.0, cap_style="flat", join_style="round", quad_segs=16)
+                               for c in chains])
+    ours = swath_union(legs, 8.0)
+    assert abs(flown.intersection(geom).area - ours.intersection(geom).area) <= 1e-4 * geom.area
+    assert shapely.symmetric_difference(flown, ours).area <= 1e-3 * geom.area
+    d = legs.ends - legs.starts
+    along = np.array([math.cos(math.radians(legs.sweep_angle_deg)), math.sin(math.radians(legs.sweep_angle_deg))])
+    transit = np.abs(d @ np.array([-along[1], along[0]])) > 1e-6  # sprayed transits cross the bands
+    near = geom.buffer(4.0 + 1e-6)
+    assert transit.any() and all(near.covers(shapely.LineString([a, b]))
+                                 for a, b in zip(legs.starts[transit], legs.ends[transit]))
+
+
+def test_sprayable_turns_are_tip_turns_only() -> None:
+    """A transit between adjacent bands at a tip may be sprayed; one across open water (or between bands
+    two apart) may not; with_turns makes exactly the flagged transits spray legs, on the same path."""
+    oil = shapely.union(box(0, 0, 100, 24), box(300, 0, 400, 24))
+    legs = SprayLegs(np.array([[0.0, 4.0], [100.0, 12.0], [300.0, 20.0], [400.0, 4.0]]),
+                     np.array([[100.0, 4.0], [0.0, 12.0], [400.0, 20.0], [300.0, 12.0]]), 0.0)
+    # leg 0 -> 1: a tip turn (100, 4) -> (100, 12); 1 -> 2: across 200 m of water; 2 -> 3: two bands apart
+    assert sprayable_turns(oil, legs, 8.0).tolist() == [True, False, False]
+    both = with_turns(legs, np.array([True, False, False]))
+    assert len(both) == 5 and np.allclose(both.starts[1], [100.0, 4.0]) and np.allclose(both.ends[1], [100.0, 12.0])
+    assert leg_lengths_m(both.path_xy()).sum() == pytest.approx(leg_lengths_m(legs.path_xy()).sum())
