@@ -268,7 +268,8 @@ def f2c_reference() -> list[dict[str, Any]]:
     ``default``: the default planner (mission time, lead L/4, 100 %); ``route_objective_no_lead``:
     100 % coverage, route objective, no lead; ``coverage_target_99_5``: the coverage-target mode
     (CoverageParams.coverage_target / boustrophedon_legs(coverage_target=0.995)), route objective,
-    no lead: issue #2's comparison; ``coverage_at_f2c_route``: the most our planner covers with a
+    no lead, the sprayer on through the turns at the tips: issue #2's comparison
+    (``..._sprayer_off_in_turns``: the same with the sprayer off on every transit, flat strips only); ``coverage_at_f2c_route``: the most our planner covers with a
     route no longer than Fields2Cover's.
     """
     out = []
@@ -282,6 +283,9 @@ def f2c_reference() -> list[dict[str, Any]]:
                                                         lead_m=0.0)
         row["coverage_target_99_5"], _ = _f2c_row(geom, launch, f2c_m, objective=route_length_objective,
                                                   lead_m=0.0, coverage_target=F2C_TARGET)
+        row["coverage_target_99_5_sprayer_off_in_turns"], _ = _f2c_row(
+            geom, launch, f2c_m, objective=route_length_objective, lead_m=0.0, coverage_target=F2C_TARGET,
+            spray_turns=False)
         row["meets_issue_2"] = bool(row["coverage_target_99_5"]["coverage"] >= F2C_TARGET
                                     and row["coverage_target_99_5"]["ratio_to_f2c"] <= 1.0)
         row["coverage_at_f2c_route"] = _coverage_at_f2c_route(geom, launch, f2c_m)

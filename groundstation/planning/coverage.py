@@ -1039,17 +1039,19 @@ def boustrophedon_legs(spill_geometry: BaseGeometry, swath_width_m: float,
                        launch_enu: tuple[float, float] = (0.0, 0.0), profile: VehicleProfile = STORK_I,
                        lead_m: float | None = None, sweep_angle_deg: float | None = None,
                        objective: Objective = mission_time_objective,
-                       band_origin_m: float | None = None, coverage_target: float = 1.0) -> SprayLegs:
+                       band_origin_m: float | None = None, coverage_target: float = 1.0,
+                       spray_turns: bool = True) -> SprayLegs:
     """:func:`boustrophedon_coverage` as :class:`SprayLegs`: the cheapest of the best angles, exact geometry.
 
     ``objective`` is the cost minimised (default mission time; :func:`route_length_objective`
     for route length as Fields2Cover reports it). ``band_origin_m`` aligns the bands to
     a band edge at that sweep-frame height (used to split a slick between UAVs).
     ``coverage_target`` < 1 lets the legs stop short of the extent down to that covered
-    fraction of the oil (:func:`trim_legs`; not with ``band_origin_m``).
+    fraction of the oil (:func:`trim_legs`; not with ``band_origin_m``), the sprayer kept on
+    through the turns at the tips unless ``spray_turns`` is False.
     """
     candidates = boustrophedon_candidates(spill_geometry, swath_width_m, launch_enu, profile, lead_m,
-                                          sweep_angle_deg, objective, band_origin_m, coverage_target)
+                                          sweep_angle_deg, objective, band_origin_m, coverage_target, spray_turns)
     return min(candidates, key=lambda c: c[0])[1]
 
 
@@ -1058,7 +1060,7 @@ def boustrophedon_candidates(spill_geometry: BaseGeometry, swath_width_m: float,
                              lead_m: float | None = None, sweep_angle_deg: float | None = None,
                              objective: Objective = mission_time_objective,
                              band_origin_m: float | None = None,
-                             coverage_target: float = 1.0) -> list[tuple[float, SprayLegs]]:
+                             coverage_target: float = 1.0, spray_turns: bool = True) -> list[tuple[float, SprayLegs]]:
     """(cost, ordered legs) at each of the best-ranked sweep angles (one when the angle is given).
 
     With ``coverage_target`` < 1, those of the coverage-target mode (:func:`_target_candidates`) come
@@ -1070,7 +1072,8 @@ def boustrophedon_candidates(spill_geometry: BaseGeometry, swath_width_m: float,
     if not (isinstance(coverage_target, (int, float)) and 0.0 < coverage_target <= 1.0):
         raise InputError(f"coverage target {coverage_target!r} is not a fraction in (0, 1]; give e.g. 0.995")
     target = (_target_candidates(geom, swath_width_m, lead, launch, profile, sweep_angle_deg, objective,
-                                 float(coverage_target)) if coverage_target < 1.0 and band_origin_m is None else [])
+                                 float(coverage_target), spray_turns)
+              if coverage_target < 1.0 and band_origin_m is None else [])
     angles = ([float(sweep_angle_deg)] if sweep_angle_deg is not None
               else best_sweep_angle_deg(geom, swath_width_m, lead, launch, profile, objective, keep=CELL_CANDIDATES))
     out: list[tuple[float, SprayLegs]] = []
