@@ -432,14 +432,16 @@ def strip_polygons(starts: np.ndarray, ends: np.ndarray, swath_width_m: float) -
     return list(shapely.polygons(np.stack([a + n, b + n, b - n, a - n], axis=1)))
 
 
-def turn_wedges(starts: np.ndarray, ends: np.ndarray, swath_width_m: float) -> list[Polygon]:
+def turn_wedges(starts: np.ndarray, ends: np.ndarray, swath_width_m: float,
+                linked: np.ndarray | None = None) -> list[Polygon]:
     """What the sprayer adds where one spray leg ends and the next starts at the same point.
 
     There the sprayer stays on while the UAV turns over the joint, so the disk of radius
     L/2 around it is sprayed (the thesis' cone covers a disk of radius L/sqrt(2) there; the
     flat strips leave a wedge of it on the outer side of the turn). Returns that disk less
     the two strips, where not empty (so double-sprayed area is not inflated); straight
-    joins add nothing.
+    joins add nothing. ``linked`` (one flag per pair of consecutive legs) may exclude joints
+    where the sprayer does not stay on (e.g. the UAV goes home between sorties there).
 
     >>> a, b = np.array([[0.0, 0.0], [10.0, 0.0]]), np.array([[10.0, 0.0], [10.0, 10.0]])
     >>> round(turn_wedges(a, b, 4.0)[0].area, 2)  # a quarter of the disk of radius 2
@@ -448,14 +450,15 @@ def turn_wedges(starts: np.ndarray, ends: np.ndarray, swath_width_m: float) -> l
     a, b = np.asarray(starts, float).reshape(-1, 2), np.asarray(ends, float).reshape(-1, 2)
     if len(a) < 2:
         return []
-    joint = np.flatnonzero(np.hypot(*(b[:-1] - a[1:]).T) <= 1e-6)
+    touching = np.hypot(*(b[:-1] - a[1:]).T) <= 1e-6
+    joint = np.flatnonzero(touching if linked is None else touching & np.asarray(linked, bool))
     if len(joint) == 0:
         return []
     d_in, d_out = b[joint] - a[joint], b[joint + 1] - a[joint + 1]
     cross = d_in[:, 0] * d_out[:, 1] - d_in[:, 1] * d_out[:, 0]
     norms = np.maximum(np.hypot(*d_in.T) * np.hypot(*d_out.T), 1e-12)
     turning = np.abs(cross) / norms > 1e-9
-    joint = joint[turning | (np.einsum("ij,ij->i", d_in[turning | ~turning], d_out) < 0)]
+    joint = joint[turning | (np.einsum("ij,ij->i", d_in, d_out) < 0)]  # a turn, or a reversal
     if len(joint) == 0:
         return []
     strips = np.asarray(strip_polygons(a, b, swath_width_m), dtype=object)
@@ -464,10 +467,11 @@ def turn_wedges(starts: np.ndarray, ends: np.ndarray, swath_width_m: float) -> l
     return [w for w in wedges if not w.is_empty and w.area > 1e-9]
 
 
-def spray_footprints(starts: np.ndarray, ends: np.ndarray, swath_width_m: float) -> list[Polygon]:
+def spray_footprints(starts: np.ndarray, ends: np.ndarray, swath_width_m: float,
+                     linked: np.ndarray | None = None) -> list[Polygon]:
     """Sprayed footprints of consecutive spray legs: the flat strip of every leg plus the
-    :func:`turn_wedges` where the sprayer stays on through a turn."""
-    return strip_polygons(starts, ends, swath_width_m) + turn_wedges(starts, ends, swath_width_m)
+    :func:`turn_wedges` where the sprayer stays on through a turn (``linked`` as there)."""
+    return strip_polygons(starts, ends, swath_width_m) + turn_wedges(starts, ends, swath_width_m, linked)
 
 
 def as_multipolygon(geom: BaseGeometry) -> MultiPolygon:

@@ -237,9 +237,10 @@ def plan_from_legs(oil: BaseGeometry, legs: SprayLegs, uav: VehicleProfile, para
     sorties = tuple(_sortie(p, w, uav, params, float(t), float(d))
                     for p, w, t, d in zip(pieces, wps, durations, lengths))
     flat = [piece for p in pieces for piece in p]
-    strip_polys = [fp for p in pieces for fp in spray_footprints(np.array([a for a, _ in p]).reshape(-1, 2),
-                                                                  np.array([b for _, b in p]).reshape(-1, 2),
-                                                                  params.swath_m)]
+    flat_xy = np.array([piece for p in pieces for piece in p], float).reshape(-1, 2, 2)
+    sortie_of = np.repeat(np.arange(len(pieces)), [len(p) for p in pieces])
+    strip_polys = spray_footprints(flat_xy[:, 0], flat_xy[:, 1], params.swath_m,
+                                   linked=sortie_of[1:] == sortie_of[:-1])  # no turn across a trip home
     # the fast union of the legs' footprints, unless a sortie may end at a sprayed turn (then the turn is not sprayed)
     sprayed = (sprayed_union(strip_polys) if len(pieces) > 1 and turn_wedges(legs.starts, legs.ends, params.swath_m)
                else swath_union(legs, params.swath_m))
