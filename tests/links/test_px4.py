@@ -9,7 +9,9 @@ import time
 from collections.abc import AsyncIterator, Callable
 from dataclasses import replace
 
+import numpy as np
 import pytest
+import shapely
 
 from groundstation.errors import CommandDenied, LinkTimeout, MissionRejected
 from groundstation.geo import LEIXOES_LAT, LEIXOES_LON
@@ -346,3 +348,85 @@ async def test_inferred_sprayer_is_off_after_rtl_and_for_a_mission_not_verified(
         await states.aclose()
         await link.close()
         await mock.stop()
+
+
+def _sprayed_chains(plan: object) -> list[list[tuple[float, float]]]:
+    """Every continuously sprayed stretch of a coverage plan's sorties, as ENU polylines."""
+    chains: list[list[tuple[float, float]]] = []
+    for sortie in plan.sorties:  # type: ignore[attr-defined]
+        spraying = False
+        for wp in sortie.waypoints:
+            if spraying:
+                chains[-1].append((wp.east_m, wp.north_m))
+            elif wp.spray_on:
+                chains.append([(wp.east_m, wp.north_m)])
+            spraying = wp.spray_on
+    return chains
+
+
+async def _fly_coverage_plan(coverage_target: float) -> dict[str, float]:
+    """Plan a 140 x 70 m elliptic slick 90 m north of home, fly it on the mock PX4 through MAVSDK and
+    measure the flight: switch pairs against the planned sprayed chains, the track's deviation from
+    them, the mock's dose coverage and the coverage of the flown track under the plan's footprint model
+    (flat ends, round joins, width L)."""
+    from shapely import affinity
+    from shapely.geometry import LineString, MultiPolygon, Point
+
+    from groundstation.model import CoverageParams, Spill
+    from groundstation.planning.coverage import plan_coverage
+    from groundstation.planning.missions import uav_mission
+
+    profile = replace(STORK_I, endurance_s=4 * 3600.0, payload_kg=50.0)
+    mock, link = await vehicle_and_link(speed=100.0, profile=profile)
+    try:
+        slick = affinity.translate(affinity.scale(Point(0, 0).buffer(1.0, quad_segs=32), 70.0, 35.0), 0.0, 90.0)
+        plan = plan_coverage(Spill(MultiPolygon([slick]), mock.frame), profile,
+                             CoverageParams(coverage_target=coverage_target), (0.0, 0.0))
+        assert len(plan.sorties) == 1
+        chains = _sprayed_chains(plan)
+        mission = uav_mission(plan, mock.frame, HOME)
+        await link.upload_mission(mission)
+        await link.arm()
+        await link.takeoff(10.0)
+        await link.start_mission()
+        async with asyncio.timeout(90):
+            async for progress in link.mission_progress():
+                if progress.mission_count == len(mission.items) and progress.mission_current >= len(mission.items):
+                    break
+        segments = mock.world.spray.segments("uav1")
+        assert len(segments) == len(chains)  # the sprayer switches only at the ends of the chains
+        tolerance = STORK_I.acceptance_radius_m + 0.05
+        drops = [d for d in mock.world.spray.drops if d.vehicle_id == "uav1"]
+        deviations, tracks = [], []
+        for (on, off), chain in zip(segments, chains):
+            assert off is not None
+            assert math.dist((on.east_m, on.north_m), chain[0]) <= tolerance
+            assert math.dist((off.east_m, off.north_m), chain[-1]) <= tolerance
+            track = [(on.east_m, on.north_m)] + [(d.east_m, d.north_m) for d in drops
+                                                 if on.time_s <= d.time_s <= off.time_s] + [(off.east_m, off.north_m)]
+            deviations += [LineString(chain).distance(Point(p)) for p in track]
+            tracks.append(LineString(track).buffer(plan.swath_width_m / 2, cap_style="flat", join_style="round"))
+        flown = shapely.union_all(tracks)
+        return {"planned": plan.metrics["coverage"], "chains": len(chains), "legs": len(plan.spray_legs),
+                "flown": flown.intersection(slick).area / slick.area, "dose": mock.world.dose.coverage_of(slick),
+                "deviation_p95_m": float(np.percentile(deviations, 95)), "deviation_max_m": max(deviations)}
+    finally:
+        await link.close()
+        await mock.stop()
+
+
+@pytest.mark.timeout(180)
+async def test_coverage_target_mission_keeps_the_sprayer_on_through_the_tip_turns() -> None:
+    """A coverage-target plan (sprayer on through the turns at the tips) flown by the mock PX4: one switch
+    pair per sprayed chain, the track follows each chain through its turns as closely as the default plan's
+    track follows its legs (95 % of points within about 1.6 m; corners cut by about 2 m), the product lands on >= 99.5 % of the slick, and the flown track covers as much under the plan's
+    own footprint model as the default plan's flown track does (the mock's cross-track error opens thin
+    slivers between strips in both: about 4 % here)."""
+    turns = await _fly_coverage_plan(0.995)
+    default = await _fly_coverage_plan(1.0)
+    print(f"sprayed turns {turns}\ndefault {default}")
+    assert turns["planned"] >= 0.995 and turns["chains"] < turns["legs"]  # turns flown with the sprayer on
+    assert default["chains"] == default["legs"]
+    assert turns["deviation_p95_m"] <= default["deviation_p95_m"] + 0.5 and turns["deviation_max_m"] <= 3.0
+    assert turns["dose"] >= 0.995 and default["dose"] >= 0.995
+    assert turns["flown"] >= default["flown"] - 0.005
