@@ -25,6 +25,7 @@ Example ``groundstation.toml``::
 
     [camera]
     url = "udp://127.0.0.1:5600"
+    latency_s = 0.15      # exposure -> arrival; each frame's pose is interpolated that much earlier
 """
 
 from __future__ import annotations
@@ -63,6 +64,8 @@ class CameraConfig:
 
     url: str = ""
     vehicle_id: str = "uav1"
+    #: Seconds from exposure to the frame's arrival here (encoder + network): poses are taken that much earlier.
+    latency_s: float = 0.0
 
 
 @dataclass(frozen=True)

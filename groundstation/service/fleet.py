@@ -14,6 +14,7 @@ import contextlib
 import logging
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -33,6 +34,8 @@ log = logging.getLogger(__name__)
 
 LinkFactory = Callable[[VehicleConfig], VehicleLink]
 COMMANDS = ("upload", "start", "pause", "resume", "rtl", "abort")
+#: States kept per vehicle for the camera's pose interpolation (about 10 s of PX4 telemetry).
+RECENT_STATES = 500
 
 
 def default_profile(config: VehicleConfig) -> VehicleProfile:
@@ -54,6 +57,9 @@ class VehicleHandle:
     mission_id: int | None = None
     last_track: float = 0.0
     task: asyncio.Task[None] | None = field(default=None, repr=False)
+    #: (time.monotonic(), state) of the last RECENT_STATES states: the camera's poses are interpolated in it.
+    recent: deque[tuple[float, VehicleState]] = field(default_factory=lambda: deque(maxlen=RECENT_STATES),
+                                                      repr=False)
 
     @property
     def vehicle_id(self) -> str:
@@ -173,6 +179,7 @@ class Fleet:
                                        "lat_deg": state.lat_deg, "lon_deg": state.lon_deg})
         handle.state = state
         handle.last_seen = now
+        handle.recent.append((now, state))
         self._set_status(handle, LinkStatus.CONNECTED if state.link_ok else LinkStatus.LOST,
                          f"{handle.vehicle_id}: the vehicle reports its link as down")
         self.bus.publish("vehicle", handle.to_api(now))

@@ -117,7 +117,9 @@ class Operation:
         return {"state": self.state.value, "auto": self.settings.auto, "spill_id": self.spill_id,
                 "plan_id": self.plan_id, "error": self.error, "target": self.target,
                 "times_s": dict(self.times),
-                "camera": {"frames_seen": self.watcher.frames_seen, "frames_analysed": self.watcher.frames_analysed}
+                "camera": {"frames_seen": self.watcher.frames_seen, "frames_analysed": self.watcher.frames_analysed,
+                           "frames_without_pose": self.watcher.frames_without_pose,
+                           "pose_problem": self.watcher.pose_problem}
                 if self.watcher else None}
 
     # ---------------------------------------------------------------- transitions
@@ -392,7 +394,10 @@ def attach_pipeline(services: Any, settings: OperationSettings | None = None,
                                 pose=lambda: services.fleet.get(settings.uav_id).state
                                 if settings.uav_id in services.fleet.handles else None,
                                 enu=LocalFrame(config.origin_lat_deg, config.origin_lon_deg),
-                                executor=services.executor, feed=services.camera, detections=services.detections)
+                                executor=services.executor, feed=services.camera, detections=services.detections,
+                                history=lambda: tuple(services.fleet.get(settings.uav_id).recent)
+                                if settings.uav_id in services.fleet.handles else (),
+                                latency_s=config.camera.latency_s)
     operation = Operation(services, settings, watcher)
     if watcher is not None:
         watcher.fuse_enabled = operation.fuse_now

@@ -1,7 +1,9 @@
 """Video + pose -> detection -> fused slick, off the event loop.
 
 :class:`CameraWatcher` reads ``(timestamp_s, frame)`` from a frame source, pairs each frame
-with the UAV's latest pose, runs :func:`~groundstation.perception.detect.detect`,
+with the UAV's pose at the frame's arrival time (interpolated in a
+:class:`~groundstation.io.telemetry.PoseBuffer` over the link's recent telemetry, less the camera's
+latency; the latest pose when no history is given), runs :func:`~groundstation.perception.detect.detect`,
 :func:`~groundstation.perception.fusion.georeference` and :func:`~groundstation.perception.fusion.fuse`
 in the executor (the newest frame wins when detection is slower than the video), and
 publishes the overlay JPEG, the footprint and the fused slick. All the perception is
@@ -13,7 +15,8 @@ from __future__ import annotations
 import asyncio
 import logging
 import math
-from collections.abc import AsyncIterator, Callable
+import time
+from collections.abc import AsyncIterator, Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
 from typing import Any
@@ -22,8 +25,9 @@ import cv2
 import numpy as np
 from shapely.geometry import mapping
 
-from groundstation.errors import GroundStationError
+from groundstation.errors import GroundStationError, PoseError
 from groundstation.geo import LocalFrame
+from groundstation.io.telemetry import PoseBuffer
 from groundstation.model import CameraModel, CameraPose, Spill, VehicleState
 from groundstation.perception import camera as cam
 from groundstation.perception.detect import Detection, detect
@@ -34,6 +38,29 @@ from groundstation.service.detections import Detections
 log = logging.getLogger(__name__)
 
 FrameSource = AsyncIterator[tuple[float, np.ndarray]]
+#: (time.monotonic() at reception, state) of the UAV's recent telemetry, oldest first.
+StateHistory = Sequence[tuple[float, VehicleState]]
+#: Telemetry this far either side of a frame's time is used to interpolate its pose (s).
+POSE_WINDOW_S = 2.0
+
+
+def usable(state: VehicleState) -> bool:
+    """A state a frame can be georeferenced from: a position and more than 1 m above the sea."""
+    return math.isfinite(state.lat_deg) and math.isfinite(state.lon_deg) and math.isfinite(state.alt_m) \
+        and state.alt_m > 1.0
+
+
+def pose_at(history: StateHistory, t_s: float, frame: LocalFrame) -> CameraPose:
+    """The pose at monotonic time ``t_s`` interpolated from the telemetry ``history`` (pure).
+
+    PoseError when the telemetry around ``t_s`` cannot vouch for it (none within
+    :data:`POSE_WINDOW_S`, a gap over 1 s, or ``t_s`` more than 0.5 s past the newest sample).
+    """
+    buf = PoseBuffer(max_gap_s=1.0, max_extrapolation_s=0.5)
+    for received, state in history:
+        if abs(received - t_s) <= POSE_WINDOW_S and usable(state):
+            buf.add(received, pose_from_state(state, frame))
+    return buf.at(t_s)
 
 
 def pose_from_state(state: VehicleState, frame: LocalFrame) -> CameraPose:
@@ -101,10 +128,14 @@ class CameraWatcher:
     camera: CameraModel = field(default_factory=CameraModel)
     modality: str = "visible"
     fuse_enabled: Callable[[CameraPose], bool] = lambda _pose: True
+    history: Callable[[], StateHistory] | None = None
+    latency_s: float = 0.0
     last: FrameResult | None = None
     frames_seen: int = 0
     frames_analysed: int = 0
     frames_fused: int = 0
+    frames_without_pose: int = 0
+    pose_problem: str = ""
     _map: OilMap | None = None
 
     def reset(self) -> None:
@@ -127,13 +158,13 @@ class CameraWatcher:
             await asyncio.sleep(1.0)
 
     async def _consume(self, source: FrameSource) -> None:
-        latest: list[tuple[float, np.ndarray, VehicleState | None]] = []
+        latest: list[tuple[float, np.ndarray, CameraPose | None]] = []
         ready = asyncio.Event()
 
         async def reader() -> None:
             async for stamp, frame in source:
                 self.frames_seen += 1
-                latest[:] = [(stamp, frame, self.pose())]
+                latest[:] = [(stamp, frame, self._pose_now())]
                 ready.set()
 
         task = asyncio.create_task(reader())
@@ -145,16 +176,27 @@ class CameraWatcher:
                 if not latest:
                     continue
                 ready.clear()
-                stamp, frame, state = latest.pop()
-                await self._analyse(stamp, frame, state)
+                stamp, frame, pose = latest.pop()
+                await self._analyse(stamp, frame, pose)
             task.result()
         finally:
             task.cancel()
 
-    async def _analyse(self, stamp: float, frame: np.ndarray, state: VehicleState | None) -> None:
-        pose = None
-        if state is not None and math.isfinite(state.lat_deg) and math.isfinite(state.alt_m) and state.alt_m > 1.0:
-            pose = pose_from_state(state, self.enu)
+    def _pose_now(self) -> CameraPose | None:
+        """The UAV's pose when the frame now arriving was taken (arrival less the camera's latency)."""
+        if self.history is None:
+            state = self.pose()
+            return pose_from_state(state, self.enu) if state is not None and usable(state) else None
+        try:
+            return pose_at(self.history(), time.monotonic() - self.latency_s, self.enu)
+        except PoseError as exc:
+            self.frames_without_pose += 1
+            if str(exc) != self.pose_problem:
+                log.info("camera: frame not georeferenced: %s", exc)
+            self.pose_problem = str(exc)
+            return None
+
+    async def _analyse(self, stamp: float, frame: np.ndarray, pose: CameraPose | None) -> None:
         loop = asyncio.get_running_loop()
         result = await loop.run_in_executor(self.executor, analyse_frame, frame, pose, self.camera, self.enu,
                                             self.modality)

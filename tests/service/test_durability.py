@@ -140,7 +140,8 @@ async def test_kill_9_mid_mission_loses_nothing_acknowledged(tmp_path: Path, moc
                 assert events_after[e["id"]]["message"] == e["message"]
 
             async def resynced() -> list[dict[str, Any]]:
-                evs = (await client.get("/api/events", params={"since": max(e["id"] for e in events_before)})).json()
+                evs = (await client.get("/api/events", params={"since": max(e["id"] for e in events_before),
+                                                                "limit": 10000})).json()  # past every spill written
                 found = [e for e in evs if e["kind"] == "resync" and "as uploaded" in e["message"]]
                 return found if {e["vehicle_id"] for e in found} >= {"asv1", "uav1"} else []
             found = await wait_for(resynced, 60, 0.3)
