@@ -296,6 +296,21 @@ def band_legs(geometry: BaseGeometry, sweep_angle_deg: float, swath_width_m: flo
     return bands.band, starts, ends
 
 
+def band_legs_many(geometry: BaseGeometry, angles_deg: list[float], swath_width_m: float, lead_m: float,
+                   band_origin_m: float | None = None) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """:func:`band_legs` at several sweep angles in one vectorised pass (one (band, starts, ends) per angle)."""
+    p, q = _edges(geometry)
+    angles = np.asarray(angles_deg, float)
+    bands = _batched_bands(p, q, angles, swath_width_m, lead_m, 1.0, band_origin_m)
+    out = []
+    for k, angle in enumerate(angles):
+        sel = bands.angle == k
+        rot = _rotation(float(angle))
+        out.append((bands.band[sel], np.column_stack([bands.lo[sel], bands.y[sel]]) @ rot.T,
+                    np.column_stack([bands.hi[sel], bands.y[sel]]) @ rot.T))
+    return out
+
+
 # ------------------------------------------------------------------ layers (thesis baseline)
 
 def layers_coverage(spill_geometry: BaseGeometry, swath_width_m: float, altitude_m: float,
@@ -1077,8 +1092,8 @@ def boustrophedon_candidates(spill_geometry: BaseGeometry, swath_width_m: float,
     angles = ([float(sweep_angle_deg)] if sweep_angle_deg is not None
               else best_sweep_angle_deg(geom, swath_width_m, lead, launch, profile, objective, keep=CELL_CANDIDATES))
     out: list[tuple[float, SprayLegs]] = []
-    for i, angle in enumerate(angles):
-        band, s, e = band_legs(geom, angle, swath_width_m, lead, band_origin_m=band_origin_m)
+    for i, (angle, (band, s, e)) in enumerate(zip(angles, band_legs_many(geom, list(angles), swath_width_m, lead,
+                                                                         band_origin_m))):
         if i >= SNAKE_CANDIDATES and (len(band) > EXTRA_CANDIDATE_MAX_LEGS
                                       or len(band) < (1.0 + CELL_SPLIT_FRACTION) * len(np.unique(band))):
             continue  # a big slick, or (nearly) one leg per band: the snake ranking of the search holds
