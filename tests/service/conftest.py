@@ -10,27 +10,11 @@ from typing import Any
 import httpx
 import pytest
 
-from groundstation.service.app import Services, build_services, create_app
+from service_kit import TOKEN, Live, Mocks, free_udp_port
+
+from groundstation.service.app import build_services, create_app
 from groundstation.service.config import config_from_mapping
-from groundstation.service.server import RunningServer, running
-
-TOKEN = "test-token-0123456789"
-
-
-class Live:
-    """A running service and an HTTP client pointed at it."""
-
-    def __init__(self, server: RunningServer, services: Services, client: httpx.AsyncClient) -> None:
-        self.server = server
-        self.services = services
-        self.client = client
-        self.auth = {"Authorization": f"Bearer {services.token}"}
-
-    async def post(self, path: str, **kw: Any) -> httpx.Response:
-        return await self.client.post(path, headers={**self.auth, **kw.pop("headers", {})}, **kw)
-
-    async def get(self, path: str, **kw: Any) -> httpx.Response:
-        return await self.client.get(path, **kw)
+from groundstation.service.server import running
 
 
 @pytest.fixture
@@ -72,21 +56,6 @@ def blob_geojson() -> dict[str, Any]:
 
 # ---------------------------------------------------------------- mock vehicles over real UDP
 
-def free_udp_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class Mocks:
-    """A mock PX4 UAV and a mock ArduPilot ASV in one simulated world, and the service's vehicle config."""
-
-    def __init__(self, world: Any, uav: Any, asv: Any, vehicles: list[dict[str, Any]]) -> None:
-        self.world, self.uav, self.asv, self.vehicles = world, uav, asv, vehicles
-
-
 @pytest.fixture
 async def mocks() -> AsyncIterator[Mocks]:
     from dataclasses import replace
@@ -113,20 +82,3 @@ async def mocks() -> AsyncIterator[Mocks]:
     finally:
         await asv.stop()
         await uav.stop()
-
-
-async def wait_for(predicate: Callable[[], Any], timeout_s: float = 60.0, every_s: float = 0.2) -> Any:
-    """Poll an (async or sync) predicate until it returns something truthy."""
-    import asyncio
-    import inspect
-
-    async def loop() -> Any:
-        while True:
-            value = predicate()
-            if inspect.isawaitable(value):
-                value = await value
-            if value:
-                return value
-            await asyncio.sleep(every_s)
-
-    return await asyncio.wait_for(loop(), timeout_s)

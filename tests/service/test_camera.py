@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from conftest import Live
+from service_kit import Live
 
 
 async def test_footprint_before_the_first_is_an_empty_feature_collection(live: Live) -> None:

@@ -19,7 +19,7 @@ from typing import Any
 import httpx
 import pytest
 
-from conftest import Mocks, wait_for
+from service_kit import Mocks, wait_for
 
 pytestmark = pytest.mark.timeout(300)
 ROOT = Path(__file__).resolve().parents[2]

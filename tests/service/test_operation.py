@@ -9,7 +9,7 @@ from typing import Any
 import httpx
 import pytest
 
-from conftest import TOKEN, Live, Mocks, wait_for
+from service_kit import TOKEN, Live, Mocks, wait_for
 from groundstation.service.app import build_services, create_app
 from groundstation.service.config import config_from_mapping
 from groundstation.service.server import running

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from conftest import Live
+from service_kit import Live
 
 
 async def test_health_and_docs(live: Live) -> None:

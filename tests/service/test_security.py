@@ -12,7 +12,7 @@ import pytest
 import websockets
 from websockets.exceptions import InvalidStatus
 
-from conftest import Live
+from service_kit import Live
 from groundstation.service.security import load_or_create_token, safe_filename
 from groundstation.errors import InputError
 

@@ -7,7 +7,7 @@ from typing import Any
 
 import pytest
 
-from conftest import Live, Mocks, wait_for
+from service_kit import Live, Mocks, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 

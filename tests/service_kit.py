@@ -1,0 +1,64 @@
+"""Helpers of the service tests (imported by name; the fixtures are in tests/service/conftest.py).
+
+A module of its own, not ``conftest``: several test folders have a conftest.py, and importing
+one by that name picks whichever was loaded first.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import inspect
+import socket
+from collections.abc import Callable
+from typing import Any
+
+import httpx
+
+from groundstation.service.app import Services
+from groundstation.service.server import RunningServer
+
+TOKEN = "test-token-0123456789"
+
+
+class Live:
+    """A running service and an HTTP client pointed at it."""
+
+    def __init__(self, server: RunningServer, services: Services, client: httpx.AsyncClient) -> None:
+        self.server = server
+        self.services = services
+        self.client = client
+        self.auth = {"Authorization": f"Bearer {services.token}"}
+
+    async def post(self, path: str, **kw: Any) -> httpx.Response:
+        return await self.client.post(path, headers={**self.auth, **kw.pop("headers", {})}, **kw)
+
+    async def get(self, path: str, **kw: Any) -> httpx.Response:
+        return await self.client.get(path, **kw)
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class Mocks:
+    """A mock PX4 UAV and a mock ArduPilot ASV in one simulated world, and the service's vehicle config."""
+
+    def __init__(self, world: Any, uav: Any, asv: Any, vehicles: list[dict[str, Any]]) -> None:
+        self.world, self.uav, self.asv, self.vehicles = world, uav, asv, vehicles
+
+
+async def wait_for(predicate: Callable[[], Any], timeout_s: float = 60.0, every_s: float = 0.2) -> Any:
+    """Poll an (async or sync) predicate until it returns something truthy."""
+
+    async def loop() -> Any:
+        while True:
+            value = predicate()
+            if inspect.isawaitable(value):
+                value = await value
+            if value:
+                return value
+            await asyncio.sleep(every_s)
+
+    return await asyncio.wait_for(loop(), timeout_s)
