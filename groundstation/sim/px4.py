@@ -767,6 +767,7 @@ class MockPX4:
             self._landed_since_s = self.world.clock.now()
         if self.landed and self.armed and self._landed_since_s is not None and not climbing:
             if self.world.clock.now() - self._landed_since_s >= LANDED_DISARM_S:
+                s.up, s.vu = 0.0, 0.0  # on the ground (the descent's last step may leave 1e-19 m)
                 self.disarm()
         if not self.landed:
             self._landed_since_s = None
