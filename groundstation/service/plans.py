@@ -43,6 +43,7 @@ class PlanRequest:
     nozzle_half_angle_deg: float = 30.0
     application_rate_kg_per_ha: float = 5.0
     sweep_angle_deg: float | None = None
+    coverage_target: float = 1.0
     border_offset_m: float = 10.0
     asv_spacing_m: float = 30.0
     asv_method: str = "offset"
@@ -51,7 +52,7 @@ class PlanRequest:
         return CoverageParams(spray_height_m=self.spray_height_m, nozzle_half_angle_deg=self.nozzle_half_angle_deg,
                               swath_width_m=self.swath_width_m, method=self.uav_method,  # type: ignore[arg-type]
                               application_rate_kg_per_ha=self.application_rate_kg_per_ha,
-                              sweep_angle_deg=self.sweep_angle_deg)
+                              sweep_angle_deg=self.sweep_angle_deg, coverage_target=self.coverage_target)
 
     def border(self) -> BorderParams:
         return BorderParams(border_offset_m=self.border_offset_m, spacing_m=self.asv_spacing_m,

@@ -113,3 +113,21 @@ async def test_vehicle_that_drops_out_is_reported_and_reattached(make_service: A
         assert any(m["data"]["vehicle_id"] == "asv1" and m["data"]["kind"] == "lost" for m in alerts)
         listener.cancel()
         await ws.close()
+
+
+async def test_plan_with_a_coverage_target_is_shorter_and_holds_it(make_service: Any, mocks: Mocks,
+                                                                   blob_geojson: dict[str, Any]) -> None:
+    """POST /api/plans with coverage_target: the UAV report keeps the target, flies less than the 100 % plan;
+    a target outside (0, 1] is a 422 that names the field."""
+    async with make_service(vehicles=mocks.vehicles) as live:
+        await wait_for(lambda: _connected(live), 60)
+        spill = (await live.post("/api/spills", json=blob_geojson)).json()
+        plans = {}
+        for target in (1.0, 0.99):
+            r = await live.post("/api/plans", json={"spill_id": spill["id"], "coverage_target": target})
+            assert r.status_code == 201, r.text
+            plans[target] = r.json()["report"]["uav"][0]["metrics"]
+        assert plans[0.99]["coverage"] >= 0.99 and plans[1.0]["coverage"] >= 0.999
+        assert plans[0.99]["path_length_m"] < plans[1.0]["path_length_m"]
+        bad = await live.post("/api/plans", json={"spill_id": spill["id"], "coverage_target": 1.5})
+        assert bad.status_code == 422 and "coverage_target" in bad.text

@@ -20,6 +20,9 @@ class PlanBody(BaseModel):
     spray_height_m: float = Field(default=10.0, gt=0, le=300)
     nozzle_half_angle_deg: float = Field(default=30.0, gt=0, lt=80)
     application_rate_kg_per_ha: float = Field(default=5.0, gt=0, le=1000)
+    coverage_target: float = Field(default=1.0, gt=0, le=1,
+                                   description="below 1 (e.g. 0.995) the UAV's legs may stop short of the tips "
+                                               "down to that covered fraction of the oil: a shorter route")
     sweep_angle_deg: float | None = Field(default=None, ge=-360, le=360)
     border_offset_m: float = Field(default=10.0, gt=0, le=500)
     asv_spacing_m: float = Field(default=30.0, gt=0, le=1000)
