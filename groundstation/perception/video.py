@@ -25,6 +25,7 @@ This is the shell: it does I/O and logs; detection and fusion stay pure.
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -135,6 +136,7 @@ class StreamSource:
         self.name = self.name or self.url
         self._t0 = self.clock()
         self._stop = False
+        self._wake = threading.Event()
         self.reconnects = 0
         self._cap = self._open(first=True)
 
@@ -167,15 +169,17 @@ class StreamSource:
                 self.reconnects += 1
                 self._report(f"{self.name}: stream stalled or broken; reconnect {self.reconnects} in {delay:.1f} s")
                 self._cap.release()
-                time.sleep(delay)
+                if self._wake.wait(delay):                          # stop() during the back-off
+                    return
                 delay = min(self.max_backoff_s, delay * 2.0)
                 self._cap = self._open()
         finally:
             self.close()
 
     def stop(self) -> None:
-        """Ask the iteration to end after the current frame (from another thread)."""
+        """Ask the iteration to end after the current read or open (from another thread); ends a back-off at once."""
         self._stop = True
+        self._wake.set()
 
     def close(self) -> None:
         self._cap.release()

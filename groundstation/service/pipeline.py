@@ -335,6 +335,10 @@ class Operation:
                 "missions": self.services.history.missions(plan_id=self.plan_id) if self.plan_id else []}
 
 
+#: How long stopping the camera waits for its reader thread (one stream open/read timeout and a margin).
+READER_JOIN_S = 6.0
+
+
 async def frames_from_url(url: str, file_fps: float = 5.0) -> FrameSource:
     """The configured camera through :func:`groundstation.perception.video.open_source` (stream URL,
     video file, folder), read in a thread; yields ``(timestamp_s, frame)``, newest first when behind.
@@ -354,24 +358,35 @@ async def frames_from_url(url: str, file_fps: float = 5.0) -> FrameSource:
             queue.get_nowait()
         queue.put_nowait(item)
 
+    opened: list[Any] = []
+
+    def hand_over(item: Any) -> bool:
+        try:
+            loop.call_soon_threadsafe(put, item)
+            return True
+        except RuntimeError:  # the event loop is closed: the service is shutting down
+            return False
+
     def read() -> None:
         end: Any = None
         try:
             source = open_source(url, fps=file_fps, max_reconnects=None)
+            opened.append(source)
             try:
                 for item in source:
-                    if stop.is_set():
-                        break
-                    loop.call_soon_threadsafe(put, item)
-                    if not live:
-                        time.sleep(1.0 / file_fps)
+                    if stop.is_set() or not hand_over(item):
+                        return
+                    if not live and stop.wait(1.0 / file_fps):
+                        return
             finally:
                 source.close()
         except VideoError as exc:
             end = exc
-        loop.call_soon_threadsafe(put, end or VideoError(f"the camera source {url} ended"))
+        if not stop.is_set():
+            hand_over(end or VideoError(f"the camera source {url} ended"))
 
-    threading.Thread(target=read, name="camera-reader", daemon=True).start()
+    reader = threading.Thread(target=read, name="camera-reader", daemon=True)
+    reader.start()
     try:
         while True:
             item = await queue.get()
@@ -379,7 +394,13 @@ async def frames_from_url(url: str, file_fps: float = 5.0) -> FrameSource:
                 raise item
             yield item
     finally:
+        # stop the reader and wait for it (at most one open/read timeout): a thread left inside
+        # OpenCV/FFmpeg when the interpreter exits aborts the process ("terminate called ...")
         stop.set()
+        for source in opened:
+            if hasattr(source, "stop"):
+                source.stop()
+        reader.join(timeout=READER_JOIN_S)
 
 
 def attach_pipeline(services: Any, settings: OperationSettings | None = None,

@@ -189,3 +189,47 @@ def test_a_silent_stream_times_out_and_is_reopened() -> None:
         assert time.monotonic() - t0 < 20  # each stall costs about the 1 s read timeout, not the 8 s silence
     finally:
         server.shutdown()
+
+
+@pytest.mark.timeout(60)
+def test_stop_ends_a_reconnect_back_off_at_once() -> None:
+    """A camera that went away: the source backs off (here 5 s) between reopen attempts; stop() from
+    another thread ends the iteration within about one open timeout, not after the back-off."""
+    server = ThreadingHTTPServer(("127.0.0.1", 0), _MjpegHandler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    url = f"http://127.0.0.1:{server.server_address[1]}/stream.mjpg"
+    src = StreamSource(url, timeout_s=1.0, max_reconnects=None, backoff_s=5.0, max_backoff_s=5.0)
+    frames: list[float] = []
+    reader = threading.Thread(target=lambda: frames.extend(t for t, _ in src), daemon=True)
+    reader.start()
+    deadline = time.monotonic() + 20
+    while not src.reconnects and time.monotonic() < deadline:  # the connection broke off: backing off now
+        time.sleep(0.05)
+    server.shutdown()
+    server.server_close()
+    assert src.reconnects >= 1 and frames
+    t0 = time.monotonic()
+    src.stop()
+    reader.join(timeout=10)
+    assert not reader.is_alive() and time.monotonic() - t0 < 2.0
+
+
+@pytest.mark.timeout(60)
+async def test_the_services_camera_reader_thread_ends_when_its_frames_are_closed() -> None:
+    """The service reads the camera in a thread (pipeline.frames_from_url); closing the frame generator
+    (shutdown) stops and joins that thread, even while it is backing off a camera that went away: a
+    thread left inside OpenCV/FFmpeg at interpreter exit aborts the process."""
+    from groundstation.service.pipeline import frames_from_url
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), _MjpegHandler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    frames = frames_from_url(f"http://127.0.0.1:{server.server_address[1]}/stream.mjpg")
+    got = [await anext(frames) for _ in range(3)]
+    assert all(img.shape == (96, 128, 3) for _, img in got)
+    server.shutdown()
+    server.server_close()
+    before = {t.name for t in threading.enumerate()}
+    assert "camera-reader" in before
+    t0 = time.monotonic()
+    await frames.aclose()
+    assert "camera-reader" not in {t.name for t in threading.enumerate()} and time.monotonic() - t0 < 7.0
