@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import asyncio
 import inspect
-import socket
 from collections.abc import Callable
 from typing import Any
 
@@ -34,12 +33,6 @@ class Live:
 
     async def get(self, path: str, **kw: Any) -> httpx.Response:
         return await self.client.get(path, **kw)
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class Mocks:

@@ -8,12 +8,12 @@ these tests would fail.
 from __future__ import annotations
 
 import asyncio
-import socket
 from pathlib import Path
 
 import pytest
 from pymavlink import mavutil, mavwp
 
+from support import free_udp_port
 from groundstation.geo import LEIXOES_LAT, LEIXOES_LON
 from groundstation.model import GeoPoint
 from groundstation.sim.asv import MockASV
@@ -22,12 +22,6 @@ pytestmark = pytest.mark.timeout(60)
 
 ASV_SYSID = 2
 WAYPOINTS = [(LEIXOES_LAT + 0.0005 * i, LEIXOES_LON + 0.0004 * (i % 2)) for i in range(1, 6)]
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def write_wpl(path: Path, home: tuple[float, float], alt_m: float, frame: int) -> Path:

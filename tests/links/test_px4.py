@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import socket
 import time
 from collections.abc import AsyncIterator, Callable
 from dataclasses import replace
@@ -13,6 +12,7 @@ import numpy as np
 import pytest
 import shapely
 
+from support import free_udp_port
 from groundstation.errors import CommandDenied, LinkTimeout, MissionRejected
 from groundstation.geo import LEIXOES_LAT, LEIXOES_LON
 from groundstation.links.base import VehicleLink
@@ -24,12 +24,6 @@ from groundstation.sim.world import SimClock, World
 
 HOME = GeoPoint(LEIXOES_LAT, LEIXOES_LON, 0.0)
 M_PER_DEG_LAT = 111_000.0
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def waypoint(north_m: float, east_m: float, alt_m: float = 10.0) -> MissionItem:

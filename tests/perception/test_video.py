@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import socket
 import subprocess
 import threading
 import time
@@ -14,7 +13,7 @@ import cv2
 import numpy as np
 import pytest
 
-from support import shared_path
+from support import free_udp_port, shared_path
 from groundstation.errors import VideoError
 from groundstation.model import CameraPose
 from groundstation.perception.video import (FolderSource, StreamSource, SyntheticSource, VideoFileSource,
@@ -23,12 +22,6 @@ from groundstation.sim.render import Scene, render_frame
 
 FFMPEG = shutil.which("ffmpeg")
 needs_ffmpeg = pytest.mark.skipif(FFMPEG is None, reason="ffmpeg not installed (make sysdeps)")
-
-
-def _free_port(kind: int = socket.SOCK_DGRAM) -> int:
-    with socket.socket(socket.AF_INET, kind) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _make_video(path: Path, frames: int = 40, fmt: list[str] | None = None) -> Path:
@@ -72,13 +65,13 @@ def test_missing_sources_are_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(VideoError, match="junk.mp4"):
         list(open_source(tmp_path / "junk.mp4"))
     with pytest.raises(VideoError, match="cannot open stream"):
-        StreamSource(f"udp://127.0.0.1:{_free_port()}?timeout=500000", timeout_s=0.5)
+        StreamSource(f"udp://127.0.0.1:{free_udp_port()}?timeout=500000", timeout_s=0.5)
 
 
 @needs_ffmpeg
 @pytest.mark.timeout(60)
 def test_mpeg_ts_over_udp_from_ffmpeg() -> None:
-    port = _free_port()
+    port = free_udp_port()
     sender = subprocess.Popen([FFMPEG, "-v", "error", "-re", "-f", "lavfi", "-i", "testsrc=size=160x120:rate=25",
                                "-t", "20", "-c:v", "mpeg2video", "-g", "5", "-f", "mpegts",
                                f"udp://127.0.0.1:{port}?pkt_size=1316"])

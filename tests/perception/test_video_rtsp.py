@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import selectors
 import signal
-import socket
 import subprocess
 import threading
 import time
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from support import free_tcp_port
 from groundstation.perception.video import StreamSource
 
 SYSTEM_PYTHON = os.environ.get("GROUNDSTATION_SYSTEM_PYTHON", "/usr/bin/python3")
@@ -55,12 +55,6 @@ def _gst_rtsp_server_installed() -> None:
         if _ci():
             pytest.fail(message + " - CI is set, the RTSP tests must run")
         pytest.skip(message)
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class RtspServer:
@@ -109,7 +103,7 @@ def rtsp_server(tmp_path: Path) -> Iterator[Callable[..., RtspServer]]:
     servers: list[RtspServer] = []
 
     def start(*args: str) -> RtspServer:
-        server = RtspServer(_free_tcp_port(), list(args), tmp_path / f"rtsp_server_{len(servers)}.log")
+        server = RtspServer(free_tcp_port(), list(args), tmp_path / f"rtsp_server_{len(servers)}.log")
         servers.append(server)
         server.start()
         return server

@@ -10,7 +10,8 @@ from typing import Any
 import httpx
 import pytest
 
-from service_kit import TOKEN, Live, Mocks, free_udp_port
+from service_kit import TOKEN, Live, Mocks
+from support import free_udp_port
 
 from groundstation.service.app import build_services, create_app
 from groundstation.service.config import config_from_mapping

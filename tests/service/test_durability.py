@@ -10,7 +10,6 @@ import asyncio
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -24,12 +23,7 @@ from service_kit import Mocks, wait_for
 pytestmark = pytest.mark.timeout(300)
 ROOT = Path(__file__).resolve().parents[2]
 TOKEN = "durability-token-0123456789"
-
-
-def _free_tcp_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from support import free_tcp_port
 
 
 def _toml(config: dict[str, Any], vehicles: list[dict[str, Any]]) -> str:
@@ -74,7 +68,7 @@ async def _connected(client: httpx.AsyncClient) -> bool:
 
 async def test_kill_9_mid_mission_loses_nothing_acknowledged(tmp_path: Path, mocks: Mocks,
                                                             blob_geojson: dict[str, Any]) -> None:
-    port = _free_tcp_port()
+    port = free_tcp_port()
     config_path = tmp_path / "groundstation.toml"
     config_path.write_text(_toml({"port": port, "data_dir": str(tmp_path / "data"), "token": TOKEN,
                                   "link_lost_after_s": 3.0}, mocks.vehicles))

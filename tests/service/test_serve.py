@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import socket
 import stat
 import subprocess
 import sys
@@ -15,16 +14,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.timeout(120)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from support import free_tcp_port
 
 
 def _serve_once(data_dir: Path) -> tuple[str, int]:
-    port = _free_port()
+    port = free_tcp_port()
     env = {k: v for k, v in os.environ.items() if not k.startswith("GROUNDSTATION_")}
     proc = subprocess.Popen([sys.executable, "-m", "groundstation", "serve", "--port", str(port),
                              "--data-dir", str(data_dir)], cwd=ROOT, env=env,

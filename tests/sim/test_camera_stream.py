@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import asyncio
-import socket
 
 import cv2
 import httpx
 from shapely.geometry import Point
 
+from support import free_udp_port
 from groundstation.model import CameraModel
 from groundstation.sim.camera_stream import CameraStream, mock_pose_source
 from groundstation.sim.px4 import MockPX4, Px4Config
@@ -16,12 +16,6 @@ from groundstation.sim.px4_flight import Px4Mode
 from groundstation.sim.world import SimClock, World
 
 SMALL = CameraModel(width_px=322, height_px=241, fx_px=142.06, fy_px=142.06, cx_px=161.0, cy_px=120.5)
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def read_two_frames(url: str) -> list[tuple[int, int]]:

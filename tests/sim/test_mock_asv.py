@@ -9,6 +9,7 @@ from collections.abc import AsyncIterator
 
 import pytest
 
+from support import GcsBase
 from groundstation.geo import LocalFrame
 from groundstation.model import ROAZ_II, GeoPoint
 from groundstation.sim.asv import MODES, AsvFaults, BoatState, MockASV, step_boat
@@ -28,15 +29,8 @@ def e7(east_m: float, north_m: float) -> tuple[int, int]:
     return round(float(lat) * 1e7), round(float(lon) * 1e7)
 
 
-class Gcs:
+class Gcs(GcsBase):
     """A bare ground station (pymavlink codec on a UDP endpoint) talking to the mock boat."""
-
-    def __init__(self, endpoint: MavlinkEndpoint) -> None:
-        self.ep = endpoint
-        self.mav = endpoint.mav
-
-    async def expect(self, types: str | tuple[str, ...], timeout_s: float = 2.0) -> object:
-        return await self.ep.recv_match(types, timeout_s)
 
     def item(self, seq: int, east_m: float = 0.0, north_m: float = 0.0, command: int = 16,
              frame: int = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, p1: float = 0.0, p2: float = 0.0) -> None:

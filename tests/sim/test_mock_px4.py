@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import socket
 import sys
 from collections.abc import AsyncIterator
 from dataclasses import replace
@@ -13,6 +12,7 @@ import pytest
 from pymavlink import mavutil, mavwp
 from shapely.geometry import Point
 
+from support import GcsBase, free_udp_port
 from groundstation.geo import LEIXOES_LAT, LEIXOES_LON
 from groundstation.model import STORK_I
 from groundstation.sim.px4 import MockPX4, Px4Config
@@ -25,15 +25,8 @@ LAT7, LON7 = int(LEIXOES_LAT * 1e7), int(LEIXOES_LON * 1e7)
 NAN = float("nan")
 
 
-class Gcs:
+class Gcs(GcsBase):
     """A bare ground station on our own endpoint (pymavlink underneath) talking to one mock."""
-
-    def __init__(self, endpoint: MavlinkEndpoint) -> None:
-        self.ep = endpoint
-        self.mav = endpoint.mav
-
-    async def expect(self, types: str | tuple[str, ...], timeout_s: float = 2.0) -> object:
-        return await self.ep.recv_match(types, timeout_s)
 
     def item_int(self, seq: int, frame: int = mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
                  command: int = mav.MAV_CMD_NAV_WAYPOINT, p1: float = 0.0, north_e7: int = 0) -> None:
@@ -50,12 +43,6 @@ class Gcs:
                 return msg.type
             frame, command = items[msg.seq]
             self.item_int(msg.seq, frame, command, north_e7=msg.seq * 100)
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture

@@ -14,7 +14,6 @@ import asyncio
 import contextlib
 import json
 import logging
-import socket
 import threading
 import time
 import warnings
@@ -25,6 +24,7 @@ from typing import Any
 
 import httpx
 
+from support import free_udp_port
 from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
 from groundstation.model import GeoPoint
 
@@ -33,12 +33,6 @@ log = logging.getLogger(__name__)
 TOKEN = "browser-test-token-0123456789"
 STOP_TIMEOUT_S = 20.0
 SPEED = 4.0  # simulated seconds per wall second: vehicles visibly move within seconds
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 class MockSystem:
