@@ -86,6 +86,10 @@ class SprayLegs:
         """(2m, 2) waypoints start0, end0, start1, end1, ... (transits join consecutive legs)."""
         return np.stack([self.starts, self.ends], axis=1).reshape(-1, 2)
 
+    def has_joints(self) -> bool:
+        """Whether some leg starts where the one before ends (a transit flown with the sprayer on, :func:`with_turns`)."""
+        return bool(len(self) > 1 and (np.hypot(*(self.ends[:-1] - self.starts[1:]).T) <= 1e-6).any())
+
     def spray_on(self) -> np.ndarray:
         """Sprayer state on each of the 2m-1 legs of :meth:`path_xy`."""
         return np.arange(max(2 * len(self) - 1, 0)) % 2 == 0

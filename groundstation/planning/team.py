@@ -27,7 +27,7 @@ from groundstation.errors import InputError, PlanningError
 from groundstation.model import (BorderParams, CoveragePlan, CoverageParams, Plan, Sortie, Spill,
                                  VehicleProfile, Waypoint)
 from groundstation.planning.metrics import (as_multipolygon, coverage_metrics, leg_lengths_m, leg_times_s,
-                                            spray_footprints, sprayed_union, turn_wedges)
+                                            spray_footprints, sprayed_union)
 
 if TYPE_CHECKING:
     from groundstation.planning.coverage import SprayLegs
@@ -242,7 +242,7 @@ def plan_from_legs(oil: BaseGeometry, legs: SprayLegs, uav: VehicleProfile, para
     strip_polys = spray_footprints(flat_xy[:, 0], flat_xy[:, 1], params.swath_m,
                                    linked=sortie_of[1:] == sortie_of[:-1])  # no turn across a trip home
     # the fast union of the legs' footprints, unless a sortie may end at a sprayed turn (then the turn is not sprayed)
-    sprayed = (sprayed_union(strip_polys) if len(pieces) > 1 and turn_wedges(legs.starts, legs.ends, params.swath_m)
+    sprayed = (sprayed_union(strip_polys) if len(pieces) > 1 and legs.has_joints()
                else swath_union(legs, params.swath_m))
     metrics = coverage_metrics(oil, strip_polys, path_xy, spray_on, uav,
                                climb_m=2.0 * params.spray_height_m * len(sorties), sprayed=sprayed)

@@ -158,13 +158,15 @@ class CameraWatcher:
             await asyncio.sleep(1.0)
 
     async def _consume(self, source: FrameSource) -> None:
-        latest: list[tuple[float, np.ndarray, CameraPose | None]] = []
+        latest: list[tuple[float, np.ndarray, float, VehicleState | None]] = []
         ready = asyncio.Event()
 
         async def reader() -> None:
             async for stamp, frame in source:
                 self.frames_seen += 1
-                latest[:] = [(stamp, frame, self._pose_now())]
+                # the arrival time (and, without a history, the state then); the pose is looked up
+                # only for the frames analysed, not for those the detector drops when behind
+                latest[:] = [(stamp, frame, time.monotonic(), None if self.history else self.pose())]
                 ready.set()
 
         task = asyncio.create_task(reader())
@@ -176,19 +178,19 @@ class CameraWatcher:
                 if not latest:
                     continue
                 ready.clear()
-                stamp, frame, pose = latest.pop()
-                await self._analyse(stamp, frame, pose)
+                stamp, frame, arrived, state = latest.pop()
+                await self._analyse(stamp, frame, self._pose_for(arrived, state))
             task.result()
         finally:
             task.cancel()
 
-    def _pose_now(self) -> CameraPose | None:
-        """The UAV's pose when the frame now arriving was taken (arrival less the camera's latency)."""
+    def _pose_for(self, arrived_s: float, state: VehicleState | None) -> CameraPose | None:
+        """The UAV's pose when a frame arriving at ``arrived_s`` (monotonic) was taken, the camera's latency
+        earlier; without a history, ``state`` (the UAV's latest state at the frame's arrival)."""
         if self.history is None:
-            state = self.pose()
             return pose_from_state(state, self.enu) if state is not None and usable(state) else None
         try:
-            return pose_at(self.history(), time.monotonic() - self.latency_s, self.enu)
+            return pose_at(self.history(), arrived_s - self.latency_s, self.enu)
         except PoseError as exc:
             self.frames_without_pose += 1
             if str(exc) != self.pose_problem:
