@@ -20,7 +20,7 @@ from groundstation.links.px4 import Px4Link, Px4Timeouts
 from groundstation.model import NAN, STORK_I, GeoPoint, MavCmd, MavFrame, Mission, MissionItem, VehicleState
 from groundstation.sim.px4 import MockPX4, Px4Config, Px4Faults
 from groundstation.sim.transport import DIALECT as mav
-from groundstation.sim.world import SimClock, World
+from groundstation.sim.world import SimClock, Vector2, World
 
 HOME = GeoPoint(LEIXOES_LAT, LEIXOES_LON, 0.0)
 M_PER_DEG_LAT = 111_000.0
@@ -56,10 +56,10 @@ def zigzag_mission(n_items: int, leg_m: float = 12.0, spacing_m: float = 3.0) ->
     return Mission("uav1", "uav", HOME, tuple(items)), legs
 
 
-async def vehicle_and_link(speed: float = 1.0, faults: Px4Faults | None = None,
+async def vehicle_and_link(speed: float = 1.0, faults: Px4Faults | None = None, current: Vector2 | None = None,
                            **config: object) -> tuple[MockPX4, Px4Link]:
     port = free_udp_port()
-    world = World(clock=SimClock(speed=speed))
+    world = World(clock=SimClock(speed=speed), current=current or Vector2())
     mock = await MockPX4(world, Px4Config(target=("127.0.0.1", port), **config), faults).start()
     link = Px4Link("uav1", f"udpin://127.0.0.1:{port}", Px4Timeouts(command_s=8.0))
     await link.connect(timeout_s=15.0)
@@ -424,3 +424,64 @@ async def test_coverage_target_mission_keeps_the_sprayer_on_through_the_tip_turn
     assert turns["deviation_p95_m"] <= default["deviation_p95_m"] + 0.5 and turns["deviation_max_m"] <= 3.0
     assert turns["dose"] >= 0.995 and default["dose"] >= 0.995
     assert turns["flown"] >= default["flown"] - 0.005
+
+
+async def _fly_drifting_slick(compensate: bool) -> dict[str, float]:
+    """A 140 x 70 m ellipse drifting at 0.3 m/s toward the north-east, planned as seen 60 s before the
+    UAV (hovering at the spray height over home) starts: the coverage, measured in the slick's own frame
+    from the mock's spray log, with the mission moved by planning/drift.py or flown as planned."""
+    from shapely import affinity
+    from shapely.geometry import MultiPolygon, Point
+
+    from groundstation.model import CoverageParams, Spill
+    from groundstation.planning.coverage import plan_coverage
+    from groundstation.planning.drift import Drift, compensate_mission
+    from groundstation.planning.missions import uav_mission
+    from groundstation.sim.world import DoseMap
+
+    drift = Drift(0.3 * math.sin(math.radians(45)), 0.3 * math.cos(math.radians(45)))
+    profile = replace(STORK_I, endurance_s=4 * 3600.0, payload_kg=50.0)
+    mock, link = await vehicle_and_link(speed=100.0, profile=profile, current=Vector2(drift.east_mps, drift.north_mps))
+    try:
+        slick0 = affinity.translate(affinity.scale(Point(0, 0).buffer(1.0, quad_segs=32), 70.0, 35.0), 0.0, 90.0)
+        seen_s = mock.world.clock.now() - 60.0          # the slick was seen 60 s ago, where slick_at() put it
+        seen = affinity.translate(slick0, drift.east_mps * seen_s, drift.north_mps * seen_s)
+        plan = plan_coverage(Spill(MultiPolygon([seen]), mock.frame), profile, CoverageParams(), (0.0, 0.0))
+        mission = uav_mission(plan, mock.frame, HOME)
+        await link.arm()
+        await link.takeoff(10.0)
+        async with asyncio.timeout(30):
+            while mock.model.state.up < 9.5:
+                await asyncio.sleep(0.01)
+        comp = None
+        if compensate:
+            start = mock.position_wgs84()
+            comp = compensate_mission(mission, mock.frame, drift, mock.world.clock.now() - seen_s, profile,
+                                      start=GeoPoint(start.lat_deg, start.lon_deg, mock.model.state.up))
+            mission = comp.mission
+        await link.upload_mission(mission)
+        await link.start_mission()
+        async with asyncio.timeout(90):
+            async for progress in link.mission_progress():
+                if progress.mission_count == len(mission.items) and progress.mission_current >= len(mission.items):
+                    break
+        dose = DoseMap(half_size_m=400.0, cell_m=0.5)
+        for d in mock.world.spray.drops:       # each drop moved back into the slick's frame at t = 0
+            dose.deposit(d.east_m - drift.east_mps * d.time_s, d.north_m - drift.north_mps * d.time_s, d.width_m, d.kg)
+        return {"coverage": dose.coverage_of(slick0), "last_shift_m": comp.shift_m[-1] if comp else 0.0,
+                "flight_s": comp.eta_s[-1] if comp else 0.0}
+    finally:
+        await link.close()
+        await mock.stop()
+
+
+@pytest.mark.timeout(180)
+async def test_mission_moved_with_the_drift_covers_the_drifting_slick() -> None:
+    """Flown by the mock PX4 over a slick drifting at 0.3 m/s: as planned it lands on the sea where the slick
+    was; moved by compensate_mission() it covers the slick where it is (as the non-drifting case does)."""
+    moved = await _fly_drifting_slick(compensate=True)
+    still = await _fly_drifting_slick(compensate=False)
+    print(f"moved {moved}\nas planned {still}")
+    assert moved["last_shift_m"] > 60.0          # the drift over the flight is larger than the slick's half-width
+    assert moved["coverage"] >= 0.99
+    assert still["coverage"] < 0.6
