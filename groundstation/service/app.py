@@ -12,6 +12,7 @@ import contextlib
 import html
 import logging
 import os
+import time
 from collections.abc import AsyncIterator, Callable, Mapping
 from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -70,12 +71,13 @@ def default_link_factory(vehicle: Any) -> Any:
 
 
 def build_services(config: ServiceConfig, link_factory: LinkFactory | None = None,
-                   env: Mapping[str, str] | None = None) -> Services:
+                   env: Mapping[str, str] | None = None, clock: Callable[[], float] | None = None) -> Services:
+    """``clock``: the time the slick's drift runs on (default the wall clock; the demo passes its simulator's)."""
     env = dict(os.environ if env is None else env)
     store = Store(config.db_path)
     bus = EventBus()
     executor = ThreadPoolExecutor(max_workers=2, thread_name_prefix="gs-work")
-    fleet = Fleet(config, store, bus, link_factory or default_link_factory)
+    fleet = Fleet(config, store, bus, link_factory or default_link_factory, clock or time.time)
     token, created = load_or_create_token(config.token_path, config.token)
     spills = SpillService(store, bus, executor, LocalFrame(config.origin_lat_deg, config.origin_lon_deg))
     return Services(config=config, store=store, bus=bus, executor=executor, fleet=fleet, spills=spills,

@@ -26,6 +26,12 @@ Example ``groundstation.toml``::
     [camera]
     url = "udp://127.0.0.1:5600"
     latency_s = 0.15      # exposure -> arrival; each frame's pose is interpolated that much earlier
+
+    [drift]               # the slick's drift: surface current + 3 % of the wind (both toward, ENU m/s)
+    current_mps = [0.10, 0.05]
+    wind_mps = [4.0, -2.0]
+    max_start_delay_s = 30  # a mission moved for the drift must start within this of its upload
+    estimate = true         # measure it from the camera instead, when the measurement is good enough
 """
 
 from __future__ import annotations
@@ -78,6 +84,30 @@ class SafetyConfig:
 
 
 @dataclass(frozen=True)
+class DriftConfig:
+    """The slick's drift, from the forecast or observed forcing (``planning/drift.py``); zero = a still slick.
+
+    Every mission is moved onto the slick as it will be when the vehicle gets there, at upload time.
+    """
+
+    current_mps: tuple[float, float] = (0.0, 0.0)     # surface current, toward (east, north)
+    wind_mps: tuple[float, float] = (0.0, 0.0)        # wind at 10 m, toward (east, north)
+    windage: float = 0.03
+    deflection_deg: float = 0.0
+    max_start_delay_s: float = 30.0
+    #: Measure the drift from the camera (the slick's centre over the survey and mapping) and use it
+    #: instead of the forcing when its 1-sigma error is at most ``max_sigma_mps`` over ``min_span_s``.
+    estimate: bool = False
+    max_sigma_mps: float = 0.02
+    min_span_s: float = 20.0
+
+    def drift(self) -> Any:
+        from groundstation.planning.drift import forcing_drift
+
+        return forcing_drift(self.current_mps, self.wind_mps, self.windage, self.deflection_deg)
+
+
+@dataclass(frozen=True)
 class ServiceConfig:
     host: str = "127.0.0.1"
     port: int = 8080
@@ -92,6 +122,7 @@ class ServiceConfig:
     vehicles: tuple[VehicleConfig, ...] = ()
     camera: CameraConfig = field(default_factory=CameraConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+    drift: DriftConfig = field(default_factory=DriftConfig)
     link_timeout_s: float = 30.0
     link_lost_after_s: float = 3.0
     track_interval_s: float = 1.0
@@ -138,6 +169,10 @@ def config_from_mapping(values: Mapping[str, Any]) -> ServiceConfig:
     if isinstance(safety, dict):
         safety["operating_area"] = tuple(tuple(map(float, p)) for p in safety.get("operating_area", ()))
     kw["safety"] = _sub(SafetyConfig, safety)
+    drift = kw.get("drift", {})
+    if isinstance(drift, Mapping):
+        drift = {k: _pair(f"drift.{k}", v) if k in ("current_mps", "wind_mps") else v for k, v in drift.items()}
+    kw["drift"] = _sub(DriftConfig, drift)
     for key in ("data_dir", "token_file", "static_dir"):
         if kw.get(key) is not None:
             kw[key] = Path(kw[key]).expanduser()
@@ -155,6 +190,13 @@ def _validate(config: ServiceConfig) -> None:
         raise InputError(f"safety.max_altitude_m must be a positive number, not {config.safety.max_altitude_m}")
     if config.safety.operating_area and len(config.safety.operating_area) < 3:
         raise InputError("safety.operating_area needs at least 3 lon/lat points")
+    for name in ("current_mps", "wind_mps"):
+        value = getattr(config.drift, name)
+        if len(value) != 2 or not all(math.isfinite(x) for x in value):
+            raise InputError(f"drift.{name} must be two finite numbers [east, north] in m/s, not {list(value)}")
+    if not config.drift.max_start_delay_s > 0:
+        raise InputError(f"drift.max_start_delay_s must be > 0 s, not {config.drift.max_start_delay_s}")
+    config.drift.drift()   # windage out of range -> InputError with its reason
     ids = [v.vehicle_id for v in config.vehicles]
     if len(ids) != len(set(ids)):
         raise InputError(f"vehicle ids must be unique, got {ids}")
@@ -173,6 +215,13 @@ def _sub(cls: type, value: Any) -> Any:
     if unknown:
         raise InputError(f"unknown keys {unknown} in {cls.__name__}; known keys are {sorted(known)}")
     return cls(**value)
+
+
+def _pair(name: str, value: Any) -> tuple[float, ...]:
+    try:
+        return tuple(float(x) for x in value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be two numbers [east, north] in m/s, not {value!r}") from None
 
 
 def _vehicle(value: Any) -> VehicleConfig:

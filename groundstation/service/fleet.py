@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
 import math
 import time
@@ -19,11 +20,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from groundstation.errors import GroundStationError, InputError, LinkError, LinkTimeout, NotFoundError
+from groundstation.errors import GroundStationError, InputError, LinkError, LinkTimeout, NotFoundError, StateError
+from groundstation.geo import LocalFrame
 from groundstation.links.base import VehicleLink
 from groundstation.model import ROAZ_II, STORK_I, GeoPoint, Mission, VehicleProfile, VehicleState
+from groundstation.planning.drift import Compensation, Drift, compensate_mission
 from groundstation.planning.missions import nav_positions
-from groundstation.service.codec import mission_from_json, state_to_json
+from groundstation.service.codec import mission_from_json, mission_to_json, state_to_json
 from groundstation.service.config import ServiceConfig, VehicleConfig
 from groundstation.service.events import EventBus
 from groundstation.service.safety import check_mission
@@ -60,6 +63,8 @@ class VehicleHandle:
     #: (time.monotonic(), state) of the last RECENT_STATES states: the camera's poses are interpolated in it.
     recent: deque[tuple[float, VehicleState]] = field(default_factory=lambda: deque(maxlen=RECENT_STATES),
                                                       repr=False)
+    #: Fleet clock time of the last upload moved with the slick's drift (None: not moved).
+    moved_at: float | None = None
 
     @property
     def vehicle_id(self) -> str:
@@ -80,8 +85,12 @@ def same_route(a: Mission, b: Mission, tol_deg: float = 1e-5) -> bool:
 
 
 class Fleet:
-    def __init__(self, config: ServiceConfig, store: Store, bus: EventBus, link_factory: LinkFactory) -> None:
+    """``clock`` is the time the slick's drift is measured in (seconds; the wall clock, or a simulator's)."""
+
+    def __init__(self, config: ServiceConfig, store: Store, bus: EventBus, link_factory: LinkFactory,
+                 clock: Callable[[], float] = time.time) -> None:
         self.config = config
+        self.clock = clock
         self.store = store
         self.bus = bus
         self.handles = {v.vehicle_id: VehicleHandle(v, default_profile(v), link_factory(v)) for v in config.vehicles}
@@ -229,7 +238,7 @@ class Fleet:
             self.event("resync", f"{handle.vehicle_id}: holds {len(held)} mission items; none uploaded by us",
                        vehicle_id=handle.vehicle_id, data={"count": len(held)})
             return
-        ours = mission_from_json(row["mission"])
+        ours = mission_from_json(row["flown"] or row["mission"])
         if same_route(ours, held):
             handle.mission_id = row["id"]
             self.event("resync", f"{handle.vehicle_id}: holds mission {row['id']} as uploaded "
@@ -265,6 +274,7 @@ class Fleet:
         link = handle.link
         if command == "start":
             mission_id = self._require_mission(handle)
+            self._check_not_stale(handle)
             await link.arm()
             await link.start_mission()
             self._mission_status(mission_id, MissionStatus.RUNNING)
@@ -283,6 +293,35 @@ class Fleet:
         await link.abort()
         self._mission_status(handle.mission_id, MissionStatus.ABORTED)
         return "aborted"
+
+    def _moved_with_drift(self, handle: VehicleHandle, mission: Mission,
+                          report: dict[str, Any]) -> tuple[Mission, Compensation | None]:
+        """The plan's mission moved onto the slick as it will be when the vehicle gets there (drift in the
+        plan's report; none = as planned). ETAs count from where the vehicle is now."""
+        info = report.get("drift") or {}
+        drift = Drift(float(info.get("east_mps", 0.0)), float(info.get("north_mps", 0.0)),
+                      str(info.get("source", "none")))
+        if drift.is_zero:
+            return mission, None
+        elapsed = max(self.clock() - float(info["seen_s"]), 0.0)
+        frame = LocalFrame(mission.home.lat_deg, mission.home.lon_deg)
+        state = handle.state
+        start = None
+        if state is not None and all(math.isfinite(v) for v in (state.lat_deg, state.lon_deg)):
+            start = GeoPoint(state.lat_deg, state.lon_deg, state.alt_m if math.isfinite(state.alt_m) else 0.0)
+        moved = compensate_mission(mission, frame, drift, elapsed, handle.profile,
+                                   min_spacing_m=handle.profile.min_wp_spacing_m, start=start)
+        return moved.mission, moved
+
+    def _check_not_stale(self, handle: VehicleHandle) -> None:
+        """A mission moved for the drift is right only if it starts soon after its upload."""
+        if handle.moved_at is None:
+            return
+        late = self.clock() - handle.moved_at
+        if late > self.config.drift.max_start_delay_s:
+            raise StateError(f"{handle.vehicle_id}: its mission was moved for the slick's drift {late:.0f} s ago "
+                             f"(more than {self.config.drift.max_start_delay_s:.0f} s); the slick has moved on since: "
+                             "upload it again, then start")
 
     async def fly(self, vehicle_id: str, mission: Mission, who: str, purpose: str) -> None:
         """Upload a mission that belongs to no plan (e.g. the climb over a reported slick) and start it."""
@@ -318,16 +357,24 @@ class Fleet:
         if plan["status"] not in (PlanStatus.APPROVED.value, PlanStatus.UPLOADED.value):
             raise InputError(f"plan {plan_id} is {plan['status']}; approve it before uploading")
         row = self.store.missions.for_plan_vehicle(plan_id, handle.vehicle_id)
-        mission = mission_from_json(row["mission"])
+        mission, moved = self._moved_with_drift(handle, mission_from_json(row["mission"]), plan["report"])
         check_mission(mission, self.config.safety, handle.profile)
+        handle.moved_at = None
         try:
             await handle.link.upload_mission(mission)
         except GroundStationError as exc:
             self.store.missions.record_upload(row["id"], handle.vehicle_id, who, False, str(exc))
             raise
-        self.store.missions.record_upload(row["id"], handle.vehicle_id, who, True, f"{len(mission)} items")
+        self.store.missions.record_upload(row["id"], handle.vehicle_id, who, True,
+                                          f"{len(mission)} items" + (f"; {moved.summary()}" if moved else ""))
         self.store.missions.update(row["id"], status=mission_move(row["status"], MissionStatus.UPLOADED).value,
-                                   current=-1)
+                                   current=-1, flown=json.dumps(mission_to_json(mission)) if moved else None)
+        if moved is not None:
+            handle.moved_at = self.clock()
+            self.event("drift", f"{handle.vehicle_id}: mission {row['id']} {moved.summary()}",
+                       vehicle_id=handle.vehicle_id,
+                       data={"mission_id": row["id"], "drift": moved.drift.to_dict(), "elapsed_s": moved.elapsed_s,
+                             "shift_first_m": moved.shift_m[0], "shift_last_m": moved.shift_m[-1]})
         if plan["status"] != PlanStatus.UPLOADED.value:
             self.store.plans.set_status(plan_id, plan_move(plan["status"], PlanStatus.UPLOADED).value)
         handle.mission_id = row["id"]

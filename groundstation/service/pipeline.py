@@ -28,6 +28,7 @@ from typing import Any
 from groundstation.errors import GroundStationError, StateError
 from groundstation.geo import LocalFrame
 from groundstation.model import GeoPoint, Mission, Spill
+from groundstation.planning.drift import Drift, estimate_drift
 from groundstation.planning.missions import waypoint_item
 from groundstation.service.plans import PlanRequest
 from groundstation.service.watcher import CameraWatcher, FrameSource
@@ -110,6 +111,7 @@ class Operation:
         self._in_view = 0
         self._rest_at: tuple[float, float, float] | None = None
         self._rest_since = 0.0
+        self._from_camera = False      # the spill being planned is the camera's fused map (not an upload)
         self._wake = asyncio.Event()
 
     # ---------------------------------------------------------------- queries
@@ -155,6 +157,7 @@ class Operation:
         self.target = (lat_deg, lon_deg)
         self._in_view = 0
         self.watcher.reset()
+        self.watcher.sightings.clear()
         await self.services.fleet.fly(self.settings.uav_id, mission, who, "survey")
         self._move(_S.SURVEYING, f"UAV climbing over the reported slick at {lat_deg:.5f}, {lon_deg:.5f}")
         return self.describe()
@@ -166,6 +169,7 @@ class Operation:
         spill = self.watcher.fused() if self.watcher else None
         if spill is not None and not spill.geometry.is_empty:
             self.spill_id = self._store_spill(spill)
+            self._from_camera = True
         if self.spill_id is None:
             raise StateError("nothing to replan from: no detection and no spill in this operation")
         self._move(_S.PLANNING, f"replanning spill {self.spill_id} (asked by {who})")
@@ -175,6 +179,7 @@ class Operation:
         """Start the operation from a stored spill (no survey)."""
         self.services.store.spills.get(spill_id)
         self.spill_id = spill_id
+        self._from_camera = False
         self.started = time.monotonic()
         self._move(_S.PLANNING, f"planning spill {spill_id}")
         return self.describe()
@@ -259,6 +264,7 @@ class Operation:
         if spill is None or spill.geometry.is_empty:
             return
         self.spill_id = self._store_spill(spill)
+        self._from_camera = True
         self._move(_S.PLANNING, f"slick mapped: spill {self.spill_id}, {spill.area_m2 / 1e4:.2f} ha")
 
     def _store_spill(self, spill: Spill) -> int:
@@ -279,7 +285,9 @@ class Operation:
             self.services.bus.publish("progress", {"task": "plan", "stage": stage, "fraction": fraction})
 
         request = replace(self.settings.plan, spill_id=self.spill_id)
-        plan = await self.services.plans.create(request, progress)
+        if self.watcher is not None and self.watcher.fused_at and self._from_camera:
+            request = replace(request, outline_age_s=self.watcher.fused_age_s())   # the map is that old
+        plan = await self.services.plans.create(request, progress, self._measured_drift())
         self.plan_id = int(plan["id"])
         problems = [p for found in plan["report"].get("safety", {}).values() for p in found]
         self._move(_S.AWAITING_APPROVAL, f"plan {self.plan_id} ready" + (
@@ -287,6 +295,26 @@ class Operation:
             "; approving (auto mode)" if self.settings.auto else "; waiting for the operator's approval"))
         if self.settings.auto and not problems:
             self.services.plans.approve(self.plan_id, WHO + " (auto)")
+
+    def _measured_drift(self) -> Drift | None:
+        """The drift measured from the camera's sightings of the whole slick, when asked for and good enough;
+        otherwise None (the plan uses the configured forcing). Either way the operator is told why."""
+        rules = self.services.config.drift
+        if not rules.estimate or self.watcher is None:
+            return None
+        sightings = list(self.watcher.sightings)
+        try:
+            est = estimate_drift([s[0] for s in sightings], [s[1:] for s in sightings], min_span_s=rules.min_span_s)
+        except GroundStationError as exc:
+            self.services.fleet.event("drift", f"drift not measured ({exc}); planning with the forecast drift")
+            return None
+        good = est.sigma_mps <= rules.max_sigma_mps
+        self.services.fleet.event(
+            "drift", f"drift measured from {est.observations} sightings over {est.span_s:.0f} s: "
+                     f"{est.drift.speed_mps:.3f} +- {est.sigma_mps:.3f} m/s toward {est.drift.bearing_deg:.0f} deg"
+                     + ("" if good else f"; too uncertain (> {rules.max_sigma_mps} m/s), planning with the forecast"),
+            data={"estimate": est.to_dict(), "used": good})
+        return est.drift if good else None
 
     async def _awaiting(self) -> None:
         assert self.plan_id is not None
@@ -418,7 +446,7 @@ def attach_pipeline(services: Any, settings: OperationSettings | None = None,
                                 executor=services.executor, feed=services.camera, detections=services.detections,
                                 history=lambda: tuple(services.fleet.get(settings.uav_id).recent)
                                 if settings.uav_id in services.fleet.handles else (),
-                                latency_s=config.camera.latency_s)
+                                latency_s=config.camera.latency_s, clock=services.fleet.clock)
     operation = Operation(services, settings, watcher)
     if watcher is not None:
         watcher.fuse_enabled = operation.fuse_now

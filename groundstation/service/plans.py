@@ -11,7 +11,7 @@ import math
 import time
 from collections.abc import Callable
 from concurrent.futures import Executor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from groundstation.errors import InputError
@@ -21,6 +21,7 @@ from groundstation.io.geojson import plan_to_geojson
 from groundstation.io.kml import plan_to_kml
 from groundstation.io.qgc import plan_json
 from groundstation.io.wpl import wpl_text
+from groundstation.planning.drift import Drift, drift_spacing_m
 from groundstation.planning.missions import asv_mission, uav_mission
 from groundstation.planning.team import plan_operation
 from groundstation.service.codec import mission_from_json, mission_to_json, spill_from_row
@@ -47,6 +48,7 @@ class PlanRequest:
     border_offset_m: float = 10.0
     asv_spacing_m: float = 30.0
     asv_method: str = "offset"
+    outline_age_s: float = 0.0
 
     def coverage(self) -> CoverageParams:
         return CoverageParams(spray_height_m=self.spray_height_m, nozzle_half_angle_deg=self.nozzle_half_angle_deg,
@@ -112,12 +114,20 @@ class PlanService:
         return {**{k: row[k] for k in ("id", "spill_id", "status", "created", "params", "geojson", "report")},
                 "missions": missions}
 
-    async def create(self, request: PlanRequest, progress: Callable[[str, float], None] | None = None) -> dict[str, Any]:
+    async def create(self, request: PlanRequest, progress: Callable[[str, float], None] | None = None,
+                     drift: Drift | None = None) -> dict[str, Any]:
+        """Plan, store as a draft, publish. ``drift``: a measured drift to use instead of the configured forcing."""
         spill = spill_from_row(self.store.spills.get(request.spill_id))
         uavs, asvs = self.fleet.of_kind("uav"), self.fleet.of_kind("asv")
         if not uavs and not asvs:
             raise InputError("no vehicle is configured; add a UAV or an ASV to the configuration first")
         homes = {h.vehicle_id: _home(h, spill.frame) for h in uavs + asvs}
+        drift = drift or self.fleet.config.drift.drift()
+        seen_s = self.fleet.clock() - request.outline_age_s
+        if not drift.is_zero and asvs:
+            # moved with the drift, an ASV's waypoints come closer: plan them far enough apart
+            wider = max(drift_spacing_m(request.asv_spacing_m, drift, h.profile) for h in asvs)
+            request = replace(request, asv_spacing_m=max(request.asv_spacing_m, wider))
         notify = progress or (lambda _stage, _f: None)
         notify("planning", 0.1)
         started = time.monotonic()
@@ -127,6 +137,7 @@ class PlanService:
         notify("planned", 0.9)
         report = plan_report(plan, missions, self.rules, self.fleet)
         report["compute_time_s"] = time.monotonic() - started
+        report["drift"] = {**drift.to_dict(), "seen_s": seen_s, "asv_spacing_m": request.asv_spacing_m}
         plan_id = self.store.plans.add(
             request.spill_id, PlanStatus.DRAFT.value, _clean(vars(request)), geojson, report,
             [(m.vehicle_id, m.kind, len(m), mission_to_json(m)) for m in missions], kml=kml)

@@ -64,6 +64,10 @@ MIGRATIONS: tuple[str, ...] = (
     """
     ALTER TABLE plans ADD COLUMN kml TEXT NOT NULL DEFAULT '';
     """,
+    # 3: the mission as last uploaded, when it differs from the plan's (moved with the slick's drift)
+    """
+    ALTER TABLE missions ADD COLUMN flown TEXT;
+    """,
 )
 
 
@@ -197,7 +201,7 @@ class Missions:
 
     def get(self, mission_id: int) -> dict[str, Any]:
         return _json_fields(_one(self.db.query("SELECT * FROM missions WHERE id=?", (mission_id,)),
-                                 "mission", mission_id), "mission")
+                                 "mission", mission_id), "mission", "flown")
 
     def list(self, plan_id: int | None = None, vehicle_id: str | None = None) -> list[dict[str, Any]]:
         sql, args = "SELECT * FROM missions WHERE 1=1", []
@@ -205,7 +209,7 @@ class Missions:
             sql, args = sql + " AND plan_id=?", [*args, plan_id]
         if vehicle_id is not None:
             sql, args = sql + " AND vehicle_id=?", [*args, vehicle_id]
-        return [_json_fields(r, "mission") for r in self.db.query(sql + " ORDER BY id", args)]
+        return [_json_fields(r, "mission", "flown") for r in self.db.query(sql + " ORDER BY id", args)]
 
     def for_plan_vehicle(self, plan_id: int, vehicle_id: str) -> dict[str, Any]:
         """The vehicle's next mission (sortie) of the plan: the first not completed, else the last."""
@@ -218,10 +222,10 @@ class Missions:
         rows = self.db.query("SELECT * FROM missions WHERE vehicle_id=? AND status IN "
                              "('uploaded','running','paused','completed') ORDER BY updated DESC, id DESC LIMIT 1",
                              (vehicle_id,))
-        return _json_fields(rows[0], "mission") if rows else None
+        return _json_fields(rows[0], "mission", "flown") if rows else None
 
     def update(self, mission_id: int, **values: Any) -> None:
-        allowed = {"status", "current", "count"}
+        allowed = {"status", "current", "count", "flown"}
         if not values or set(values) - allowed:
             raise InputError(f"mission fields that can change: {sorted(allowed)}")
         cols = ", ".join(f"{k}=?" for k in values)

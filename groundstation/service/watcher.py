@@ -16,6 +16,7 @@ import asyncio
 import logging
 import math
 import time
+from collections import deque
 from collections.abc import AsyncIterator, Callable, Sequence
 from concurrent.futures import Executor
 from dataclasses import dataclass, field
@@ -42,6 +43,8 @@ FrameSource = AsyncIterator[tuple[float, np.ndarray]]
 StateHistory = Sequence[tuple[float, VehicleState]]
 #: Telemetry this far either side of a frame's time is used to interpolate its pose (s).
 POSE_WINDOW_S = 2.0
+#: Sightings of the whole slick kept for the drift estimate (about 8 minutes at 4 frames/s).
+MAX_SIGHTINGS = 2000
 
 
 def usable(state: VehicleState) -> bool:
@@ -136,11 +139,20 @@ class CameraWatcher:
     frames_fused: int = 0
     frames_without_pose: int = 0
     pose_problem: str = ""
+    #: The clock of the slick's drift (the fleet's); each sighting is (clock time, centroid east, north).
+    clock: Callable[[], float] = time.time
+    sightings: deque[tuple[float, float, float]] = field(default_factory=lambda: deque(maxlen=MAX_SIGHTINGS))
+    fused_at: list[float] = field(default_factory=list)
     _map: OilMap | None = None
 
     def reset(self) -> None:
         self._map = empty_map(self.enu)
         self.frames_fused = 0
+        self.fused_at.clear()
+
+    def fused_age_s(self) -> float:
+        """How long ago, on average, the fused frames were taken (the age of the fused slick's outline)."""
+        return max(self.clock() - sum(self.fused_at) / len(self.fused_at), 0.0) if self.fused_at else 0.0
 
     def fused(self) -> Spill | None:
         if self._map is None or self._map.logodds.size == 0:
@@ -209,10 +221,14 @@ class CameraWatcher:
             footprint = {"type": "Feature", "geometry": mapping(self.enu.geom_to_wgs84(result.footprint_enu)),
                          "properties": {"layer": "footprint", "alt_m": pose.alt_m if pose else None}}
         self.feed.publish(result.jpeg, footprint)
+        if result.slick_enu is not None and result.whole_slick_in_view and not result.slick_enu.geometry.is_empty:
+            centre = result.slick_enu.geometry.centroid      # the whole slick: its centre moves with the drift
+            self.sightings.append((self.clock(), float(centre.x), float(centre.y)))
         if result.slick_enu is not None and pose is not None and self._map is not None and self.fuse_enabled(pose):
             self._map = await loop.run_in_executor(self.executor, fuse, self._map, result.slick_enu, pose,
                                                    self.camera, f"camera:{stamp:.3f}")
             self.frames_fused += 1
+            self.fused_at.append(self.clock())
             fused = await loop.run_in_executor(self.executor, map_to_spill, self._map)
             if not fused.geometry.is_empty:
                 self.detections.update(fused, {"frames": self.frames_analysed, "in_view": result.whole_slick_in_view,

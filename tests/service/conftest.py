@@ -24,12 +24,12 @@ def make_service(tmp_path: Path) -> Callable[..., Any]:
     import contextlib
 
     @contextlib.asynccontextmanager
-    async def make(link_factory: Any = None, **values: Any) -> AsyncIterator[Live]:
+    async def make(link_factory: Any = None, clock: Any = None, **values: Any) -> AsyncIterator[Live]:
         values.setdefault("data_dir", tmp_path / "data")
         values.setdefault("token", TOKEN)
         values.setdefault("static_dir", None)
         config = config_from_mapping(values)
-        services = build_services(config, link_factory=link_factory, env={})
+        services = build_services(config, link_factory=link_factory, env={}, clock=clock)
         app = create_app(services)
         async with running(app) as server:
             async with httpx.AsyncClient(base_url=server.url, timeout=30.0) as client:

@@ -27,6 +27,9 @@ class PlanBody(BaseModel):
     border_offset_m: float = Field(default=10.0, gt=0, le=500)
     asv_spacing_m: float = Field(default=30.0, gt=0, le=1000)
     asv_method: Literal["I", "II", "III", "offset"] = "offset"
+    outline_age_s: float = Field(default=0.0, ge=0, le=7 * 86400,
+                                 description="how long ago the outline was seen: with a drift configured, the "
+                                             "missions are moved by the drift since then")
 
 
 @router.post("", status_code=201)
