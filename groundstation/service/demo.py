@@ -14,8 +14,8 @@ The mission report (``--report FILE``) is measured against the simulator's truth
   ``uav_coverage_half_rate``: the same, counting only cells that got at least half the planned rate;
 - ``asv_min_clearance_m``: the smallest distance from the ASV's actual track (sampled from the
   mock) to the slick at that moment (negative = inside the oil);
-- ``asv_loop_closed``: the actual track passed every planned loop waypoint (within the
-  acceptance radius) and came back to the first one;
+- ``asv_loop_closed``: the actual track passed every loop waypoint it was given (as planned, or moved
+  with the drift when the service knows it) within the acceptance radius and came back to the first;
 - durations (wall and simulated) and the product used.
 """
 
@@ -58,8 +58,12 @@ def add_demo_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--slick", type=Path, help="slick outline (GeoJSON, WGS84) instead of the synthetic blob")
     parser.add_argument("--seed", type=int, default=3, help="seed of the synthetic slick (default 3)")
     parser.add_argument("--radius-m", type=float, default=50.0, help="radius of the synthetic slick (default 50)")
-    parser.add_argument("--drift-mps", type=float, default=0.005,
-                        help="slick drift speed towards the north-east, m/s (default 0.005)")
+    parser.add_argument("--drift-mps", type=float, default=0.1,
+                        help="slick drift speed towards the north-east, m/s (default 0.1))")
+    parser.add_argument("--drift-model", choices=("forecast", "estimate", "none"), default="forecast",
+                        help="what the service knows of the drift: the forecast current (the simulator's own; "
+                             "default), only what it measures with the camera, or nothing (it then plans as if the "
+                             "slick stood still)")
     parser.add_argument("--rate-kg-per-ha", type=float, default=4.0,
                         help="powder application rate (default 4 kg/ha: one 4.9 kg load covers the demo slick)")
     parser.add_argument("--data-dir", type=Path, help="service data directory (default: a temporary one)")
@@ -159,13 +163,14 @@ def asv_clearance(track: list[tuple[float, float, float]], slick0: Polygon, drif
 
 
 def loop_closed(track: list[tuple[float, float, float]], loop_en: list[tuple[float, float]],
-                radius_m: float, started_s: float) -> bool:
-    """The track passed every loop waypoint in order and returned to the first."""
+                radius_m: float, started_s: float, closing: tuple[float, float] | None = None) -> bool:
+    """The track passed every loop waypoint in order and returned to the first (or to ``closing``: where
+    the mission's last waypoint, the first one moved on with the drift, put it)."""
     pts = np.array([(e, n) for t, e, n in track if t >= started_s])
     if len(pts) == 0 or len(loop_en) < 3:
         return False
     i = 0
-    for target in [*loop_en, loop_en[0]]:
+    for target in [*loop_en, closing or loop_en[0]]:
         d = np.hypot(pts[i:, 0] - target[0], pts[i:, 1] - target[1])
         hits = np.nonzero(d <= radius_m)[0]
         if len(hits) == 0:
@@ -186,6 +191,7 @@ def build_report(scenario: Scenario, world: Any, truth: Truth, operation: dict[s
         "sim_time_s": round(world.clock.now(), 1),
         "slick_area_m2": round(scenario.slick_enu.area, 1),
         "drift_mps": args.drift_mps,
+        "drift_model": args.drift_model,
         "uav_coverage": round(uav_coverage(world, scenario.slick_enu, scenario.drift_en_mps), 4),
         "uav_coverage_half_rate": round(uav_coverage(world, scenario.slick_enu, scenario.drift_en_mps,
                                                      min_kg_per_m2=args.rate_kg_per_ha / 1e4 / 2), 4),
@@ -193,7 +199,9 @@ def build_report(scenario: Scenario, world: Any, truth: Truth, operation: dict[s
         "asv_product_kg": round(world.spray.total_kg("asv1"), 3),
         "asv_min_clearance_m": round(asv_clearance(truth.asv_track, scenario.slick_enu, scenario.drift_en_mps,
                                                    run_started), 2),
-        "asv_loop_closed": loop_closed(truth.asv_track, asv_mission, 12.0, run_started),
+        # the mission repeats its first waypoint at the end (moved on with the drift): that closes the loop
+        "asv_loop_closed": loop_closed(truth.asv_track, asv_mission[:-1], 12.0, run_started,
+                                       closing=asv_mission[-1] if asv_mission else None),
         "asv_track_points": len(truth.asv_track),
         "durations_s": {"wall": round(wall_s, 2), "operation_wall": operation.get("times_s", {}),
                         "sim": round(world.clock.now(), 1)},
@@ -201,7 +209,7 @@ def build_report(scenario: Scenario, world: Any, truth: Truth, operation: dict[s
     report["product_kg"] = round(report["uav_product_kg"] + report["asv_product_kg"], 3)
     if plan is not None:
         report["plan_id"] = plan["id"]
-        report["plan"] = {k: plan["report"].get(k) for k in ("product_kg", "spill_area_m2", "compute_time_s")}
+        report["plan"] = {k: plan["report"].get(k) for k in ("product_kg", "spill_area_m2", "compute_time_s", "drift")}
     return report
 
 
@@ -243,8 +251,11 @@ async def _main(args: argparse.Namespace) -> int:
                           "pump_channel": asv.sprinkler.pump_channel}],
             "camera": {"url": stream.url, "vehicle_id": "uav1"},
             "link_lost_after_s": 5.0,
+            # the operator's forecast: the current the slick drifts with (the simulator's own, here)
+            "drift": {"current_mps": list(scenario.drift_en_mps) if args.drift_model == "forecast" else [0.0, 0.0],
+                      "estimate": args.drift_model == "estimate"},
         })
-        services = build_services(config)
+        services = build_services(config, clock=world.clock.now)   # the drift runs on simulated time
         operation = attach_pipeline(services, OperationSettings(auto=True, plan=plan))
         server = await stack.enter_async_context(running(create_app(services), config.host, config.port))
         print(f"demo: service on {server.url} (token {token}); data in {data_dir}", file=sys.stderr, flush=True)
@@ -310,14 +321,17 @@ async def _operate(url: str, token: str, scenario: Scenario, services: Any, oper
 
 
 def _asv_loop_en(services: Any, plan_id: int | None, frame: LocalFrame) -> list[tuple[float, float]]:
+    """The ASV's loop waypoints as uploaded (moved with the drift when the service knows it)."""
     if plan_id is None:
         return []
     from groundstation.planning.missions import nav_positions
+    from groundstation.service.codec import mission_from_json
 
     try:
-        mission = services.plans.mission(plan_id, "asv1")
+        row = services.store.missions.for_plan_vehicle(plan_id, "asv1")
     except GroundStationError:
         return []
+    mission = mission_from_json(row["flown"] or row["mission"])
     out = []
     for lat, lon in nav_positions(mission.items):
         e, n = frame.to_enu(lon, lat)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 import time
@@ -15,11 +16,15 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.mark.e2e
 @pytest.mark.timeout(330)
-def test_headless_demo_at_10x(tmp_path: Path) -> None:
+@pytest.mark.parametrize("drift_model", ["forecast", "estimate"])
+def test_headless_demo_at_10x(tmp_path: Path, drift_model: str) -> None:
+    """The slick drifts at 0.1 m/s (the demo's default). ``forecast``: the service is told the current;
+    ``estimate``: it measures the drift with the UAV's camera while surveying and mapping."""
     report_path = tmp_path / "report.json"
     started = time.monotonic()
     proc = subprocess.run(
         [sys.executable, "-m", "groundstation.service.demo", "--headless", "--speed", "10", "--port", "0",
+         "--drift-model", drift_model,
          "--report", str(report_path), "--data-dir", str(tmp_path / "data"), "--timeout", "290"],
         cwd=ROOT, capture_output=True, text=True, timeout=320)
     wall = time.monotonic() - started
@@ -32,6 +37,10 @@ def test_headless_demo_at_10x(tmp_path: Path) -> None:
     assert report["asv_loop_closed"] is True, report
     assert report["uav_product_kg"] > 0 and report["product_kg"] >= report["uav_product_kg"]
     assert {"wall", "sim"} <= set(report["durations_s"])
+    used = report["plan"]["drift"]
+    assert used["source"] == ("forcing" if drift_model == "forecast" else "estimated")
+    truth = report["drift_mps"] * math.sin(math.radians(45)), report["drift_mps"] * math.cos(math.radians(45))
+    assert math.hypot(used["east_mps"] - truth[0], used["north_mps"] - truth[1]) <= 0.02, used
     # the UAV climbed over the reported position, mapped the slick at rest, and the plan ran
     assert list(report["operation"]["times_s"]) == ["surveying", "mapping", "planning", "awaiting_approval",
                                                     "running", "completed"]

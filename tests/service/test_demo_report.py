@@ -35,6 +35,10 @@ def test_clearance_is_negative_inside_and_loop_needs_every_waypoint() -> None:
     assert loop_closed(track, loop, 5.0, 0.0)
     assert not loop_closed(track[:-1], loop, 5.0, 0.0)        # never came back
     assert not loop_closed([track[0], track[2], track[3]], loop, 5.0, 0.0)
+    # a loop moved with the drift ends at its own last waypoint (the first, moved on), not back at the first
+    moved_on = (0.0, -10.0)
+    assert not loop_closed(track, loop, 5.0, 0.0, closing=moved_on)
+    assert loop_closed([*track, (4.0, *moved_on)], loop, 5.0, 0.0, closing=moved_on)
 
 
 def _drop(e: float, n: float, t: float):  # type: ignore[no-untyped-def]
