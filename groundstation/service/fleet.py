@@ -65,6 +65,8 @@ class VehicleHandle:
                                                       repr=False)
     #: Fleet clock time of the last upload moved with the slick's drift (None: not moved).
     moved_at: float | None = None
+    paused_at: float | None = None
+    moved_speed_mps: float = 0.0
 
     @property
     def vehicle_id(self) -> str:
@@ -282,10 +284,12 @@ class Fleet:
         if command == "pause":
             await link.pause()
             self._mission_status(handle.mission_id, MissionStatus.PAUSED)
+            handle.paused_at = self.clock()
             return "paused"
         if command == "resume":
             await link.resume()
             self._mission_status(handle.mission_id, MissionStatus.RUNNING)
+            self._warn_paused_drift(handle)
             return "resumed"
         if command == "rtl":
             await link.return_to_launch()
@@ -312,6 +316,18 @@ class Fleet:
         moved = compensate_mission(mission, frame, drift, elapsed, handle.profile,
                                    min_spacing_m=handle.profile.min_wp_spacing_m, start=start)
         return moved.mission, moved
+
+    def _warn_paused_drift(self, handle: VehicleHandle) -> None:
+        """A mission moved for the drift that was paused is late by the pause: the slick did not wait."""
+        paused, handle.paused_at = handle.paused_at, None
+        if handle.moved_at is None or paused is None:
+            return
+        pause_s = self.clock() - paused
+        behind_m = handle.moved_speed_mps * pause_s
+        if behind_m >= 1.0:
+            self.event("alert", f"{handle.vehicle_id}: resumed after a {pause_s:.0f} s pause; the slick has drifted "
+                                f"about {behind_m:.0f} m past the rest of its mission: replan, or upload again",
+                       vehicle_id=handle.vehicle_id, data={"pause_s": pause_s, "behind_m": behind_m})
 
     def _check_not_stale(self, handle: VehicleHandle) -> None:
         """A mission moved for the drift is right only if it starts soon after its upload."""
@@ -370,7 +386,7 @@ class Fleet:
         self.store.missions.update(row["id"], status=mission_move(row["status"], MissionStatus.UPLOADED).value,
                                    current=-1, flown=json.dumps(mission_to_json(mission)) if moved else None)
         if moved is not None:
-            handle.moved_at = self.clock()
+            handle.moved_at, handle.moved_speed_mps = self.clock(), moved.drift.speed_mps
             self.event("drift", f"{handle.vehicle_id}: mission {row['id']} {moved.summary()}",
                        vehicle_id=handle.vehicle_id,
                        data={"mission_id": row["id"], "drift": moved.drift.to_dict(), "elapsed_s": moved.elapsed_s,

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from groundstation.planning.missions import nav_positions
+from groundstation.service.codec import mission_from_json
 from groundstation.service.store import Store
 
 
@@ -18,7 +20,10 @@ class History:
         return [mission_progress(r) for r in self.store.missions.list(plan_id=plan_id, vehicle_id=vehicle_id)]
 
     def mission(self, mission_id: int) -> dict[str, Any]:
-        return mission_progress(self.store.missions.get(mission_id))
+        """One mission's progress and its waypoints [lat, lon]: as planned and, moved with the drift, as flown."""
+        row = self.store.missions.get(mission_id)
+        return {**mission_progress(row), "planned_waypoints": _waypoints(row["mission"]),
+                "flown_waypoints": _waypoints(row["flown"]) if row.get("flown") else None}
 
     def track(self, vehicle_id: str, since: float = 0.0) -> list[dict[str, Any]]:
         return self.store.tracks.of(vehicle_id, since)
@@ -29,4 +34,8 @@ def mission_progress(row: dict[str, Any]) -> dict[str, Any]:
     done = 1.0 if row["status"] == "completed" else max(0, int(row["current"])) / count
     return {"id": row["id"], "plan_id": row["plan_id"], "vehicle_id": row["vehicle_id"], "kind": row["kind"],
             "status": row["status"], "progress": min(1.0, done), "current": row["current"], "count": row["count"],
-            "updated": row["updated"]}
+            "updated": row["updated"], "moved_with_drift": row.get("flown") is not None}
+
+
+def _waypoints(mission_json: dict[str, Any]) -> list[list[float]]:
+    return [[lat, lon] for lat, lon in nav_positions(mission_from_json(mission_json).items)]

@@ -82,6 +82,10 @@ async def test_uploads_are_moved_with_the_drift_and_a_stale_one_is_not_started(m
             size = np.hypot(*shift.T)
             assert size[0] >= speed * (uploaded_at - seen) - 0.01 and np.all(np.diff(size) >= -1e-6)
             assert size[-1] <= speed * (clock() - seen + 3600.0)
+            shown = (await live.get(f"/api/missions/{row['id']}")).json()
+            assert shown["moved_with_drift"] is True
+            assert np.abs(_en([tuple(p) for p in shown["flown_waypoints"]]) - flown).max() < 0.01
+            assert np.abs(_en([tuple(p) for p in shown["planned_waypoints"]]) - planned).max() < 0.01
             if vid == "asv1":   # what the vehicle holds is the moved mission, and still 30 m apart
                 held = _en(mocks.asv.mission_positions())
                 assert np.abs(held - flown).max() < 0.05
@@ -99,6 +103,12 @@ async def test_uploads_are_moved_with_the_drift_and_a_stale_one_is_not_started(m
         assert (await _command(live, "uav1", "upload", plan["id"])).status_code == 200
         r = await _command(live, "uav1", "start")
         assert r.status_code == 200, r.text
+        # a pause: the slick does not wait, and the operator is told how far behind the mission now is
+        assert (await _command(live, "uav1", "pause")).status_code == 200
+        live.services.fleet.get("uav1").paused_at = clock() - 100.0
+        assert (await _command(live, "uav1", "resume")).status_code == 200
+        alerts = [e for e in (await live.get("/api/events")).json() if e["kind"] == "alert" and "pause" in e["message"]]
+        assert alerts and alerts[-1]["data"]["behind_m"] == pytest.approx(math.hypot(*drift) * 100.0, rel=0.05)
 
 
 async def test_no_drift_configured_uploads_the_plan_as_it_is(make_service: Any, mocks: Mocks) -> None:
@@ -109,6 +119,8 @@ async def test_no_drift_configured_uploads_the_plan_as_it_is(make_service: Any, 
         assert (await _command(live, "asv1", "upload", plan["id"])).status_code == 200
         row = live.services.store.missions.for_plan_vehicle(plan["id"], "asv1")
         assert row["flown"] is None
+        shown = (await live.get(f"/api/missions/{row['id']}")).json()
+        assert shown["moved_with_drift"] is False and shown["flown_waypoints"] is None
         held = _en(mocks.asv.mission_positions())
         assert np.abs(held - _en(nav_positions(mission_from_json(row["mission"]).items))).max() < 0.05
 

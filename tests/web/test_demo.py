@@ -2,7 +2,7 @@
 service in auto mode, the mock UAV and ASV, the mock camera stream) in its own process.
 
 The page must show, with no console error and no request leaving 127.0.0.1: the slick, both
-plans, both vehicles moving with their tracks, the camera frame with the detection overlay and
+plans, both routes as moved with the drift, both vehicles moving with their tracks, the camera frame with the detection overlay and
 its footprint, and the sprayed area growing. The screenshot is the README's picture
 (``GROUNDSTATION_DOCS_IMG=1`` also writes it to docs/img/dashboard.png).
 """
@@ -110,6 +110,8 @@ def test_the_dashboard_in_the_middle_of_the_demo(demo: DemoProcess, watched_page
     assert drawn["tiles"] is False and drawn["grid_step_m"] > 0
     _wait(page, lambda: page.locator('#missions .mission[data-status="running"]').count() >= 2, 120,
           "both missions running", demo)
+    # The slick drifts (0.1 m/s): both routes went up moved onto it, and the map draws them as uploaded.
+    _wait(page, lambda: _summary(page)["moved_route"] >= 2, 30, "both routes moved with the drift", demo)
     first = {v: (p["lat"], p["lng"]) for v, p in _summary(page)["vehicle_positions"].items()}
     assert set(first) == {"uav1", "asv1"}
     _wait(page, lambda: all((p["lat"], p["lng"]) != first[v]

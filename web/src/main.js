@@ -377,11 +377,31 @@ async function refreshFast() {
   await poll("missions", async () => {
     state.missions = await getOr("/api/missions", []);
     renderMissions($("#missions"), state.missions, state.selectedPlanId);
+    await refreshMovedRoutes();
   });
   await poll("events", async () => {
     for (const event of await getOr(`/api/events?since=${log.lastId}`, [])) log.add(event);
   });
   updateSummary();
+}
+
+const FLYING = new Set(["uploaded", "running", "paused"]);
+const movedRoutes = new Map(); // mission id -> {key, waypoints}
+
+/** The routes of the missions in flight that the service moved with the slick's drift (fetched once per upload). */
+async function refreshMovedRoutes() {
+  const moved = (state.missions || []).filter((m) => m.moved_with_drift && FLYING.has(m.status));
+  for (const mission of moved) {
+    // a re-upload changes the route: while "uploaded", every change of the row may be one
+    const key = mission.status === "uploaded" ? `uploaded:${mission.updated}` : "flying";
+    const known = movedRoutes.get(mission.id);
+    if (known && (known.key === key || key === "flying")) continue;
+    const detail = await getOr(`/api/missions/${mission.id}`, null);
+    if (detail) movedRoutes.set(mission.id, { key, vehicle_id: mission.vehicle_id, waypoints: detail.flown_waypoints });
+  }
+  const live = new Set(moved.map((m) => m.id));
+  for (const id of [...movedRoutes.keys()]) if (!live.has(id)) movedRoutes.delete(id);
+  map.showMovedRoutes([...movedRoutes.values()]);
 }
 
 async function refreshSlow() {

@@ -17,6 +17,7 @@ const STYLE = {
   spray_leg: { color: "#e65c00", weight: 2.5, opacity: 1 },
   swath: { color: "#e65c00", weight: 0, fillColor: "#ff9a3c", fillOpacity: 0.18 },
   asv_path: { color: "#005a1f", weight: 4, opacity: 1 },
+  moved_route: { color: "#8b008b", weight: 2.5, dashArray: "2 6", opacity: 0.95 },
   footprint: { color: "#ffffff", weight: 2, dashArray: "6 4", fill: false },
   detection: { color: "#000000", weight: 2, dashArray: "2 4", fill: false },
   sprayed: { color: "#0a7d00", weight: 0, fillColor: "#39d353", fillOpacity: 0.45 },
@@ -121,6 +122,7 @@ export class OperatorMap {
       spray_leg: "UAV spray legs",
       asv_path: "ASV loop",
       asv_waypoint: "ASV waypoints",
+      moved_route: "Routes moved with the drift",
       sprayed: "Sprayed area",
       footprint: "Camera footprint",
       detection: "Live detection",
@@ -228,6 +230,21 @@ export class OperatorMap {
       this._draw(key, groups.get(key) || []);
     }
     if (groups.has("predicted_slick")) this._draw("predicted_slick", groups.get("predicted_slick"));
+  }
+
+  /**
+   * The routes as uploaded when the service moved them onto the drifting slick
+   * (`[{vehicle_id, waypoints: [[lat, lon], ...]}]`; the plan's own layers stay as planned).
+   */
+  showMovedRoutes(routes) {
+    const features = routes
+      .filter((r) => Array.isArray(r.waypoints) && r.waypoints.length > 1)
+      .map((r) => ({
+        type: "Feature",
+        properties: { name: `${r.vehicle_id}: route moved with the drift`, layer: "moved_route" },
+        geometry: { type: "LineString", coordinates: r.waypoints.map(([lat, lon]) => [lon, lat]) },
+      }));
+    this._draw("moved_route", features);
   }
 
   /** The camera's latest fused slick (before it is stored as a spill, and as it drifts). */
