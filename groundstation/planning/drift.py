@@ -30,10 +30,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
+from shapely.affinity import translate
 
 from groundstation.errors import InputError, PlanningError, SpacingError
 from groundstation.geo import LocalFrame
-from groundstation.model import GeoPoint, MavCmd, Mission, MissionItem, VehicleProfile
+from groundstation.model import GeoPoint, MavCmd, Mission, MissionItem, Spill, VehicleProfile
 from groundstation.planning.metrics import leg_times_s
 
 #: Share of the wind speed an oil slick drifts with (the 3 % rule).
@@ -94,6 +95,14 @@ def forcing_drift(current_en_mps: Sequence[float], wind_en_mps: Sequence[float],
     de = windage * (we * math.cos(a) + wn * math.sin(a))
     dn = windage * (-we * math.sin(a) + wn * math.cos(a))
     return Drift(ce + de, cn + dn, source="forcing")
+
+
+def predicted_spill(spill: Spill, drift: Drift, dt_s: float) -> Spill:
+    """The spill ``dt_s`` seconds after it was seen: translated by the drift."""
+    if drift.is_zero or dt_s == 0.0:
+        return spill
+    de, dn = drift.offset_m(dt_s)
+    return replace(spill, geometry=translate(spill.geometry, float(de), float(dn)))
 
 
 @dataclass(frozen=True)

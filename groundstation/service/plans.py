@@ -14,6 +14,8 @@ from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from typing import Any
 
+from shapely.geometry import mapping
+
 from groundstation.errors import InputError
 from groundstation.geo import LocalFrame
 from groundstation.model import BorderParams, CoverageParams, GeoPoint, Mission, Plan, Spill
@@ -21,7 +23,7 @@ from groundstation.io.geojson import plan_to_geojson
 from groundstation.io.kml import plan_to_kml
 from groundstation.io.qgc import plan_json
 from groundstation.io.wpl import wpl_text
-from groundstation.planning.drift import Drift, drift_spacing_m
+from groundstation.planning.drift import Drift, drift_spacing_m, predicted_spill
 from groundstation.planning.missions import asv_mission, uav_mission
 from groundstation.planning.team import plan_operation
 from groundstation.service.codec import mission_from_json, mission_to_json, spill_from_row
@@ -160,6 +162,20 @@ class PlanService:
         result = self.get(plan_id)
         self.bus.publish("plan", {k: result[k] for k in ("id", "spill_id", "status")})
         return result
+
+    def predicted(self, plan_id: int) -> dict[str, Any]:
+        """The plan's slick where the drift has taken it by now (GeoJSON, layer ``predicted_slick``); the
+        slick as seen when the plan has no drift."""
+        row = self.store.plans.get(plan_id)
+        spill = spill_from_row(self.store.spills.get(row["spill_id"]))
+        info = row["report"].get("drift") or {}
+        drift = Drift(float(info.get("east_mps", 0.0)), float(info.get("north_mps", 0.0)), str(info.get("source", "none")))
+        age = max(self.fleet.clock() - float(info.get("seen_s", self.fleet.clock())), 0.0)
+        moved = predicted_spill(spill, drift, age)
+        feature = {"type": "Feature", "geometry": mapping(spill.frame.geom_to_wgs84(moved.geometry)),
+                   "properties": {"layer": "predicted_slick", "plan_id": plan_id, "age_s": round(age, 1),
+                                  "drift": drift.to_dict(), "moved_m": round(drift.speed_mps * age, 2)}}
+        return {"type": "FeatureCollection", "features": [feature]}
 
     def mission(self, plan_id: int, vehicle_id: str | None) -> Mission:
         rows = self.store.missions.list(plan_id=self.store.plans.get(plan_id)["id"])

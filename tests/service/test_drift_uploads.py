@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from shapely.geometry import Point, mapping
+from shapely.geometry import Point, mapping, shape
 
 from service_kit import Live, Mocks, wait_for
 from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
@@ -90,6 +90,16 @@ async def test_uploads_are_moved_with_the_drift_and_a_stale_one_is_not_started(m
                 held = _en(mocks.asv.mission_positions())
                 assert np.abs(held - flown).max() < 0.05
                 assert np.hypot(*np.diff(held, axis=0).T).min() >= 30.0
+        # the slick where the drift has taken it by now: the outline moved by the drift over its age
+        asked = clock()
+        predicted = (await live.get(f"/api/plans/{plan['id']}/predicted")).json()["features"][0]
+        age = predicted["properties"]["age_s"]
+        assert asked - seen - 0.2 <= age <= clock() - seen + 0.2
+        seen_centre = FRAME.geom_to_enu(shape(_slick_feature()["geometry"])).centroid
+        now_centre = FRAME.geom_to_enu(shape(predicted["geometry"])).centroid
+        assert now_centre.x - seen_centre.x == pytest.approx(drift[0] * age, abs=0.05)
+        assert now_centre.y - seen_centre.y == pytest.approx(drift[1] * age, abs=0.05)
+        assert predicted["properties"]["layer"] == "predicted_slick"
         events = [e for e in (await live.get("/api/events")).json() if e["kind"] == "drift"]
         assert {e["vehicle_id"] for e in events} == {"uav1", "asv1"}
         assert "moved with the slick's drift" in events[0]["message"]
@@ -121,6 +131,9 @@ async def test_no_drift_configured_uploads_the_plan_as_it_is(make_service: Any, 
         assert row["flown"] is None
         shown = (await live.get(f"/api/missions/{row['id']}")).json()
         assert shown["moved_with_drift"] is False and shown["flown_waypoints"] is None
+        predicted = (await live.get(f"/api/plans/{plan['id']}/predicted")).json()["features"][0]
+        assert predicted["properties"]["moved_m"] == 0.0
+        assert (await live.get("/api/plans/999/predicted")).status_code == 404
         held = _en(mocks.asv.mission_positions())
         assert np.abs(held - _en(nav_positions(mission_from_json(row["mission"]).items))).max() < 0.05
 

@@ -112,6 +112,7 @@ def test_the_dashboard_in_the_middle_of_the_demo(demo: DemoProcess, watched_page
           "both missions running", demo)
     # The slick drifts (0.1 m/s): both routes went up moved onto it, and the map draws them as uploaded.
     _wait(page, lambda: _summary(page)["moved_route"] >= 2, 30, "both routes moved with the drift", demo)
+    _wait(page, lambda: _summary(page)["predicted_slick"] >= 1, 30, "the slick where it has drifted to", demo)
     first = {v: (p["lat"], p["lng"]) for v, p in _summary(page)["vehicle_positions"].items()}
     assert set(first) == {"uav1", "asv1"}
     _wait(page, lambda: all((p["lat"], p["lng"]) != first[v]

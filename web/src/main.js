@@ -420,6 +420,13 @@ async function refreshSlow() {
     state.plans = Array.isArray(plans) ? plans : [plans];
     renderPlans();
   });
+  // The selected plan's slick where its drift has taken it by now (nothing to draw for a still slick).
+  await poll("predicted", async () => {
+    const plan = selectedPlan();
+    const drift = plan && plan.report ? plan.report.drift : null;
+    const predicted = drift && drift.speed_mps > 0 ? await getOr(`/api/plans/${plan.id}/predicted`, null) : null;
+    map.showPredicted(predicted);
+  });
   // Before its first footprint the service answers an empty FeatureCollection (which clears the layer).
   await poll("footprint", async () => {
     const footprint = await getOr("/api/camera/footprint", null);

@@ -210,7 +210,7 @@ export class OperatorMap {
   showSpill(spill) {
     const groups = byLayer(spill, "slick");
     this._draw("slick", groups.get("slick") || []);
-    this._draw("predicted_slick", groups.get("predicted_slick") || []);
+    if (groups.has("predicted_slick")) this._draw("predicted_slick", groups.get("predicted_slick"));
     const all = toFeatures(spill);
     if (all.length && !this.fitted) {
       const bounds = L.geoJSON({ type: "FeatureCollection", features: all }).getBounds();
@@ -245,6 +245,11 @@ export class OperatorMap {
         geometry: { type: "LineString", coordinates: r.waypoints.map(([lat, lon]) => [lon, lat]) },
       }));
     this._draw("moved_route", features);
+  }
+
+  /** Where the plan's drift has taken its slick by now (the service's `GET /api/plans/{id}/predicted`). */
+  showPredicted(geojson) {
+    this._draw("predicted_slick", toFeatures(geojson));
   }
 
   /** The camera's latest fused slick (before it is stored as a spill, and as it drifts). */

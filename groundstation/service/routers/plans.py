@@ -48,6 +48,12 @@ async def get_plan(plan_id: int, request: Request) -> JSONResponse:
     return reply(services(request).plans.get(plan_id))
 
 
+@router.get("/{plan_id}/predicted")
+async def predicted_slick(plan_id: int, request: Request) -> JSONResponse:
+    """The plan's slick where its drift has taken it by now (layer ``predicted_slick``)."""
+    return reply(services(request).plans.predicted(plan_id))
+
+
 @router.post("/{plan_id}/approve")
 async def approve_plan(plan_id: int, request: Request, who: OperatorDep) -> JSONResponse:
     return reply(services(request).plans.approve(plan_id, who.name))
