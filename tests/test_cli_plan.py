@@ -79,6 +79,50 @@ def test_parameters_reach_the_files(tmp_path: Path) -> None:
     assert report["asv"][0]["metrics"]["waypoint_offset_error_mean_m"] <= 1.5
 
 
+def test_drift_moves_the_missions_and_keeps_the_plan_as_seen(tmp_path: Path) -> None:
+    """A slick seen 30 min ago, drifting 0.2 m/s east; the vehicles start in 5 min. Every waypoint of the
+    files moves east by at least 0.2 x 35 min, later ones further; the ASV's still >= 30 m apart;
+    plan.geojson keeps the plan as seen."""
+    import numpy as np
+    from pymavlink import mavwp
+
+    from groundstation.geo import LocalFrame
+
+    still, moving = tmp_path / "still", tmp_path / "moving"
+    assert groundstation("plan", str(MISSIONS / "thesis-blob.geojson"), "--out", str(still)).returncode == 0
+    result = groundstation("plan", str(MISSIONS / "thesis-blob.geojson"), "--out", str(moving),
+                           "--drift-mps", "0.2,0", "--outline-age-min", "30", "--start-in-min", "5")
+    assert result.returncode == 0, result.stderr
+    assert "moved with the slick's drift (0.20 m/s toward 90 deg)" in result.stdout
+    report = json.loads((moving / "report.json").read_text())
+    frame = LocalFrame(report["spill"]["frame"]["lat0_deg"], report["spill"]["frame"]["lon0_deg"])
+
+    def nav_en(items: list) -> np.ndarray:
+        e, n = frame.to_enu([i.lon_deg for i in items], [i.lat_deg for i in items])
+        return np.column_stack([e, n])
+
+    def uav_waypoints(out: Path) -> np.ndarray:
+        return nav_en([i for i in read_qgc_plan(out / "uav.plan").items if i.command == MavCmd.NAV_WAYPOINT])
+
+    shift = uav_waypoints(moving) - uav_waypoints(still)
+    assert np.all(shift[:, 0] >= 0.2 * 35 * 60 - 0.01) and np.abs(shift[:, 1]).max() < 0.01
+    assert np.all(np.diff(shift[:, 0]) >= -1e-6) and shift[-1, 0] > shift[0, 0] + 10.0
+    loader = mavwp.MAVWPLoader()
+    loader.load(str(moving / "asv.waypoints"))
+    rows = [p for p in loader.wpoints[1:] if p.command == MavCmd.NAV_WAYPOINT]
+    e, n = frame.to_enu([p.y for p in rows], [p.x for p in rows])
+    asv = np.column_stack([e, n])
+    assert np.hypot(*np.diff(asv, axis=0).T).min() >= 30.0
+    assert report["drift"]["asv_spacing_m"] > 30.0
+    assert len(report["drift"]["missions"]) == len(report["uav"][0]["sorties"]) + 1   # each sortie file + the ASV
+    assert report["drift"]["missions"][0]["shift_first_m"] == pytest.approx(shift[0, 0], abs=0.01)
+    # the plan as seen: the GeoJSON slick is the same in both
+    def slick(out: Path) -> list:
+        return [f["geometry"] for f in json.loads((out / "plan.geojson").read_text())["features"]
+                if f["properties"]["kind"] == "slick"]
+    assert slick(moving) == slick(still)
+
+
 def test_compare_prints_the_four_methods(tmp_path: Path) -> None:
     result = groundstation("plan", str(MISSIONS / "u-shape.geojson"), "--out", str(tmp_path), "--compare")
     assert result.returncode == 0, result.stderr
@@ -116,6 +160,9 @@ def _write(path: Path, text: str) -> Path:
     ("good", ["--border-offset-m", "-5"], "border.offset"),
     ("good", ["--payload-kg", "0"], "--payload-kg must be a positive"),
     ("good", ["--uav-speed-mps", "40"], "above its maximum"),
+    ("good", ["--drift-mps", "0.1,0", "--current-mps", "0.1,0"], "either --drift-mps or"),
+    ("good", ["--drift-mps", "0.1,0", "--outline-age-min", "-5"], "--outline-age-min -5.0 must be >= 0"),
+    ("good", ["--drift-mps", "3,0"], "cannot follow the slick"),
 ])
 def test_bad_input_exits_2_with_one_clear_line(tmp_path: Path, case: str, extra: list[str], match: str) -> None:
     files = {

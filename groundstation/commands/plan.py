@@ -67,6 +67,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (created)")
     _uav_arguments(p.add_argument_group("UAV coverage"))
     _asv_arguments(p.add_argument_group("ASV border following"))
+    _drift_arguments(p.add_argument_group(
+        "slick drift", "move the missions onto the slick as it will be when each vehicle gets there "
+        "(docs/drift.md); plan.geojson and plan.png keep the slick and the plan as seen"))
     p.add_argument("--vehicles", type=Path, default=DEFAULT_PROFILES_PATH, metavar="JSON",
                    help="vehicle/camera profile file; the options above override it (default: missions/vehicles.json)")
     p.add_argument("--compare", action="store_true",
@@ -113,6 +116,43 @@ def _asv_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--no-asv", action="store_true", help="plan the UAV only")
 
 
+def _pair(text: str) -> tuple[float, float]:
+    try:
+        east, north = (float(v) for v in text.split(","))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{text!r} is not EAST,NORTH in m/s (e.g. 0.1,-0.05)") from exc
+    if not (math.isfinite(east) and math.isfinite(north)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite; give EAST,NORTH in m/s")
+    return east, north
+
+
+def _drift_arguments(g: argparse._ArgumentGroup) -> None:
+    g.add_argument("--drift-mps", type=_pair, default=None, metavar="EAST,NORTH",
+                   help="the slick's velocity, toward (instead of --current-mps / --wind-mps)")
+    g.add_argument("--current-mps", type=_pair, default=None, metavar="EAST,NORTH", help="surface current, toward")
+    g.add_argument("--wind-mps", type=_pair, default=None, metavar="EAST,NORTH",
+                   help="wind at 10 m, toward; the slick takes 3 %% of it")
+    g.add_argument("--outline-age-min", type=float, default=0.0,
+                   help="how long before now the outline was seen (a satellite pass: hours)")
+    g.add_argument("--start-in-min", type=float, default=0.0, help="when the first sortie and the ASV start, from now")
+    g.add_argument("--refill-min", type=float, default=10.0,
+                   help="time on deck between UAV sorties (each later sortie is moved for that start)")
+
+
+def _drift(args: argparse.Namespace) -> Any:
+    from groundstation.planning.drift import Drift, forcing_drift
+
+    if args.drift_mps is not None and (args.current_mps is not None or args.wind_mps is not None):
+        raise InputError("give either --drift-mps or --current-mps / --wind-mps, not both")
+    for name in ("outline_age_min", "start_in_min", "refill_min"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise InputError(f"--{name.replace('_', '-')} {value} must be >= 0 minutes")
+    if args.drift_mps is not None:
+        return Drift(*args.drift_mps, source="given")
+    return forcing_drift(args.current_mps or (0.0, 0.0), args.wind_mps or (0.0, 0.0))
+
+
 def _positive(name: str, value: float | None) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
         raise InputError(f"{name} must be a positive number, got {value}; give a value > 0")
@@ -130,6 +170,7 @@ def check_arguments(args: argparse.Namespace) -> None:
         raise InputError(f"--tangential-force {args.tangential_force} must be >= 0")
     if args.sprinkler_servo is not None and args.sprinkler_servo < 1:
         raise InputError(f"--sprinkler-servo {args.sprinkler_servo} is not a servo output; give a channel >= 1")
+    _drift(args)
 
 
 # ----------------------------------------------------------------------------- inputs -> plan
@@ -180,11 +221,15 @@ def _vehicles(args: argparse.Namespace) -> tuple[VehicleProfile, VehicleProfile]
 
 
 def _params(args: argparse.Namespace, asv: VehicleProfile) -> tuple[CoverageParams, BorderParams]:
+    from groundstation.planning.drift import drift_spacing_m
+
     coverage = CoverageParams(spray_height_m=args.spray_height_m, nozzle_half_angle_deg=args.nozzle_half_angle_deg,
                               swath_width_m=args.swath_width_m, method=args.uav_method,
                               application_rate_kg_per_ha=args.application_rate_kg_ha,
                               coverage_target=args.coverage_target)
-    border = BorderParams(border_offset_m=args.border_offset_m, spacing_m=asv.min_wp_spacing_m,
+    # moved with the drift, the ASV's waypoints come closer: plan them far enough apart
+    spacing = drift_spacing_m(asv.min_wp_spacing_m, _drift(args), asv)
+    border = BorderParams(border_offset_m=args.border_offset_m, spacing_m=spacing,
                           method=args.asv_method, tangential_force=args.tangential_force,
                           clockwise=not args.counter_clockwise, sprinkler_servo=args.sprinkler_servo)
     if coverage.spray_height_m > 300.0:
@@ -196,37 +241,64 @@ def _params(args: argparse.Namespace, asv: VehicleProfile) -> tuple[CoveragePara
 
 
 def _write_uav_files(plan: Plan, out: Path, home: GeoPoint, args: argparse.Namespace,
-                     uav: VehicleProfile) -> dict[str, Any]:
+                     uav: VehicleProfile, moves: list[dict[str, Any]]) -> dict[str, Any]:
     from groundstation.io.qgc import write_qgc_plan
     from groundstation.planning.missions import SprayerConfig, uav_mission, validate_mission
 
     coverage = plan.uav[0]
     sprayer = SprayerConfig(command=args.sprayer_command, servo_channel=args.sprayer_channel)
     speed = uav.cruise_speed_mps
-    full = uav_mission(coverage, plan.spill.frame, home, sprayer, takeoff_alt_m=args.takeoff_alt_m)
-    validate_mission(full, max_items=10**9, max_alt_m=uav.max_altitude_m)
-    files = {"uav_plan": str(write_qgc_plan(full, out / "uav.plan", speed, speed)), "sorties": []}
+    sorties: list[Mission] = []
+    start_s = args.start_in_min * 60.0
     width = max(2, len(str(len(coverage.sorties))))
     for k in range(len(coverage.sorties)):
         one = uav_mission(coverage, plan.spill.frame, home, sprayer, sortie=k, takeoff_alt_m=args.takeoff_alt_m)
+        one = _moved(one, plan, args, uav, start_s, f"sorties/{k + 1:0{width}d}.plan", moves)
         validate_mission(one, max_items=PX4_MAX_ITEMS, max_alt_m=uav.max_altitude_m)
-        files["sorties"].append(str(write_qgc_plan(one, out / "sorties" / f"{k + 1:0{width}d}.plan", speed, speed)))
+        sorties.append(one)
+        start_s += coverage.sorties[k].duration_s + args.refill_min * 60.0
+    full = dataclasses.replace(sorties[0], items=tuple(i for one in sorties for i in one.items))
+    validate_mission(full, max_items=10**9, max_alt_m=uav.max_altitude_m)
+    files = {"uav_plan": str(write_qgc_plan(full, out / "uav.plan", speed, speed)),
+             "sorties": [str(write_qgc_plan(one, out / "sorties" / f"{k + 1:0{width}d}.plan", speed, speed))
+                         for k, one in enumerate(sorties)]}
     if len(full.items) > PX4_MAX_ITEMS:
         warnings.warn(f"uav.plan has {len(full.items)} items, more than PX4 keeps ({PX4_MAX_ITEMS}); "
                       "upload the sortie files one by one", stacklevel=2)
+    if len(sorties) > 1 and moves:
+        warnings.warn(f"sorties 2-{len(sorties)} are moved for the drift as if each starts "
+                      f"{args.refill_min:g} min after the previous one lands; plan again before a later sortie "
+                      "if it does not (the service moves each sortie at its upload)", stacklevel=2)
     files["uav_items"] = len(full.items)
     return files
 
 
 def _write_asv_file(plan: Plan, out: Path, start: GeoPoint, asv: VehicleProfile,
-                    border: BorderParams) -> dict[str, Any]:
+                    border: BorderParams, args: argparse.Namespace, moves: list[dict[str, Any]]) -> dict[str, Any]:
     from groundstation.io.wpl import write_wpl
     from groundstation.planning.missions import asv_mission, validate_mission
 
     mission: Mission = asv_mission(plan.asv[0], plan.spill.frame, start, border.sprinkler_servo,
                                    acceptance_radius_m=asv.acceptance_radius_m)
-    validate_mission(mission, min_spacing_m=border.spacing_m * 0.999)
+    mission = _moved(mission, plan, args, asv, args.start_in_min * 60.0, "asv.waypoints", moves)
+    validate_mission(mission, min_spacing_m=asv.min_wp_spacing_m * 0.999)
     return {"asv_waypoints": str(write_wpl(mission, out / "asv.waypoints")), "asv_items": len(mission.items)}
+
+
+def _moved(mission: Mission, plan: Plan, args: argparse.Namespace, vehicle: VehicleProfile, start_s: float,
+           name: str, moves: list[dict[str, Any]]) -> Mission:
+    """The mission moved onto the drifting slick for a start ``start_s`` from now (as it is without a drift)."""
+    from groundstation.planning.drift import compensate_mission
+
+    drift = _drift(args)
+    if drift.is_zero:
+        return mission
+    elapsed = args.outline_age_min * 60.0 + start_s
+    moved = compensate_mission(mission, plan.spill.frame, drift, elapsed, vehicle,
+                               min_spacing_m=vehicle.min_wp_spacing_m if vehicle.kind == "asv" else 0.0)
+    moves.append({"file": name, "elapsed_s": elapsed, "shift_first_m": moved.shift_m[0],
+                  "shift_last_m": moved.shift_m[-1], "last_eta_s": moved.eta_s[-1]})
+    return moved.mission
 
 
 def _loop_time_s(border: BorderPlan, asv: VehicleProfile) -> float:
@@ -344,11 +416,12 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     _, border = _params(args, asv)
+    moves: list[dict[str, Any]] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        files = _write_uav_files(plan, out, _geopoint(spill.frame, uav_home), args, uav)
+        files = _write_uav_files(plan, out, _geopoint(spill.frame, uav_home), args, uav, moves)
         if plan.asv:
-            files.update(_write_asv_file(plan, out, _geopoint(spill.frame, asv_start), asv, border))
+            files.update(_write_asv_file(plan, out, _geopoint(spill.frame, asv_start), asv, border, args, moves))
     for w in caught:
         messages.append(str(w.message))
         warnings.warn(str(w.message), stacklevel=1)
@@ -357,6 +430,10 @@ def run(args: argparse.Namespace) -> int:
     files["figure"] = str(plan_figure(plan, out / "plan.png"))
     compare = _compare(spill, asv, border, asv_start) if args.compare else None
     report = build_report(plan, args, uav, asv, files, messages, compare)
+    drift = _drift(args)
+    report["drift"] = _jsonable({**drift.to_dict(), "outline_age_s": args.outline_age_min * 60.0,
+                                 "start_in_s": args.start_in_min * 60.0, "refill_s": args.refill_min * 60.0,
+                                 "asv_spacing_m": border.spacing_m, "missions": moves})
     (out / "report.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
     print(f"slick: {spill.name or args.spill.name}, {report['spill']['area_m2_geodesic'] / 1e4:.2f} ha, "
           f"{len(spill.polygons)} polygon(s)")
@@ -364,6 +441,10 @@ def run(args: argparse.Namespace) -> int:
         print(line)
     print(f"wrote {out}/: uav.plan, sorties/ ({len(files['sorties'])} files), "
           f"{'asv.waypoints, ' if plan.asv else ''}plan.geojson, plan.kml, report.json, plan.png")
+    if moves:
+        print(f"moved with the slick's drift ({drift.speed_mps:.2f} m/s toward {drift.bearing_deg:.0f} deg): "
+              + ", ".join(f"{m['file']} {m['shift_first_m']:.0f}-{m['shift_last_m']:.0f} m" for m in moves)
+              + "; plan.geojson / plan.png show the slick and plan as seen")
     if compare is not None:
         _print_compare(compare)
     return 0

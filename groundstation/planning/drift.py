@@ -240,7 +240,8 @@ def drift_spacing_m(min_spacing_m: float, drift: Drift, profile: VehicleProfile)
         return min_spacing_m
     speed, v = profile.cruise_speed_mps, drift.speed_mps
     if v >= speed:
-        raise PlanningError(f"{profile.vehicle_id} is not faster than the slick's drift; it cannot follow it")
+        raise PlanningError(f"{profile.vehicle_id} cruises at {speed:.1f} m/s, not faster than the slick's drift of "
+                            f"{v:.2f} m/s; it cannot follow the slick")
     ramp_s = speed / profile.accel_mps2 if profile.accel_mps2 > 0 else 0.0
     return (min_spacing_m + v * ramp_s) / (1.0 - v / speed) + 0.01
 
