@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from groundstation.commands.arguments import number_pair
 from groundstation.errors import InputError
 from groundstation.geo import LocalFrame
 from groundstation.io.profiles import DEFAULT_PROFILES_PATH, read_profiles
@@ -116,21 +117,11 @@ def _asv_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--no-asv", action="store_true", help="plan the UAV only")
 
 
-def _pair(text: str) -> tuple[float, float]:
-    try:
-        east, north = (float(v) for v in text.split(","))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r} is not EAST,NORTH in m/s (e.g. 0.1,-0.05)") from exc
-    if not (math.isfinite(east) and math.isfinite(north)):
-        raise argparse.ArgumentTypeError(f"{text!r} is not finite; give EAST,NORTH in m/s")
-    return east, north
-
-
 def _drift_arguments(g: argparse._ArgumentGroup) -> None:
-    g.add_argument("--drift-mps", type=_pair, default=None, metavar="EAST,NORTH",
+    g.add_argument("--drift-mps", type=number_pair, default=None, metavar="EAST,NORTH",
                    help="the slick's velocity, toward (instead of --current-mps / --wind-mps)")
-    g.add_argument("--current-mps", type=_pair, default=None, metavar="EAST,NORTH", help="surface current, toward")
-    g.add_argument("--wind-mps", type=_pair, default=None, metavar="EAST,NORTH",
+    g.add_argument("--current-mps", type=number_pair, default=None, metavar="EAST,NORTH", help="surface current, toward")
+    g.add_argument("--wind-mps", type=number_pair, default=None, metavar="EAST,NORTH",
                    help="wind at 10 m, toward; the slick takes 3 %% of it")
     g.add_argument("--outline-age-min", type=float, default=0.0,
                    help="how long before now the outline was seen (a satellite pass: hours)")

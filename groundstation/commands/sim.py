@@ -15,6 +15,7 @@ import math
 from dataclasses import replace
 from typing import Any
 
+from groundstation.commands.arguments import number_pair
 from groundstation.errors import InputError
 from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
 from groundstation.model import STORK_I, GeoPoint
@@ -52,16 +53,6 @@ def _address(text: str) -> tuple[str, int]:
     return host or "127.0.0.1", number
 
 
-def _pair(text: str) -> tuple[float, float]:
-    try:
-        a, b = (float(v) for v in text.split(","))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r} is not two numbers A,B (e.g. 41.1790,-8.7150)") from exc
-    if not (math.isfinite(a) and math.isfinite(b)):
-        raise argparse.ArgumentTypeError(f"{text!r}: values must be finite")
-    return a, b
-
-
 def _key(text: str) -> bytes:
     try:
         key = bytes.fromhex(text)
@@ -94,7 +85,7 @@ def _add_vehicle_args(p: argparse.ArgumentParser) -> None:
                    help="the ASV's own port (default 127.0.0.1:14581)")
     g.add_argument("--no-uav", action="store_true", help="run the ASV only")
     g.add_argument("--no-asv", action="store_true", help="run the UAV only")
-    g.add_argument("--home", type=_pair, default=(LEIXOES_LAT, LEIXOES_LON), metavar="LAT,LON",
+    g.add_argument("--home", type=number_pair, default=(LEIXOES_LAT, LEIXOES_LON), metavar="LAT,LON",
                    help="launch point of both vehicles (default Leixoes 41.1790,-8.7150)")
     g.add_argument("--signing-key", type=_key, metavar="HEX",
                    help="MAVLink 2 signing key, 64 hex digits: sign everything, ignore unsigned packets")
@@ -108,9 +99,9 @@ def _add_world_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("world")
     g.add_argument("--speed", type=float, default=1.0, metavar="FACTOR",
                    help="simulated seconds per wall second (default 1; 20 flies 20x faster)")
-    g.add_argument("--wind", type=_pair, default=(0.0, 0.0), metavar="MPS,TOWARDS_DEG",
+    g.add_argument("--wind", type=number_pair, default=(0.0, 0.0), metavar="MPS,TOWARDS_DEG",
                    help="wind speed and the compass bearing it blows towards (default 0,0)")
-    g.add_argument("--current", type=_pair, default=(0.0, 0.0), metavar="MPS,TOWARDS_DEG",
+    g.add_argument("--current", type=number_pair, default=(0.0, 0.0), metavar="MPS,TOWARDS_DEG",
                    help="sea current speed and bearing (default 0,0)")
     g.add_argument("--slick", metavar="FILE", help="a slick file (GeoJSON, KML, shapefile ...) that drifts "
                    "with the current and 3%% of the wind; the camera sees it")
@@ -121,7 +112,7 @@ def _add_fault_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("faults (both vehicles)")
     g.add_argument("--loss", type=float, default=0.0, metavar="PCT", help="packet loss each way, percent")
     g.add_argument("--latency", type=float, default=0.0, metavar="S", help="extra latency each way, seconds")
-    g.add_argument("--drop-link", type=_pair, metavar="AFTER_S,FOR_S",
+    g.add_argument("--drop-link", type=number_pair, metavar="AFTER_S,FOR_S",
                    help="cut the link AFTER_S seconds after start for FOR_S seconds")
     g.add_argument("--reject-mission", choices=("NO_SPACE", "DENIED"), help="refuse every mission upload")
     g.add_argument("--drop-link-after-items", type=int, metavar="N",
