@@ -1,7 +1,7 @@
 """The slick's drift, and missions that follow it. Pure functions.
 
 An oil slick moves with the surface current plus a share of the wind (the classic 3 % rule of
-ASCE 1996 / NOAA GNOME's default windage; the wind-driven part may be deflected to the right in
+thumb of spill response; the wind-driven part may be deflected to the right in
 the northern hemisphere). Over a sortie this adds up: 0.2 m/s for a 10-minute coverage is 120 m,
 more than the whole of a 100 m slick. A plan is made on the slick as it was seen; this module
 moves it onto the slick as it will be when the vehicle gets there.
