@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 from shapely.affinity import translate
@@ -107,37 +108,77 @@ def predicted_spill(spill: Spill, drift: Drift, dt_s: float) -> Spill:
 
 @dataclass(frozen=True)
 class DriftEstimate:
-    """A drift measured from observations: the velocity, its 1-sigma error per axis, the fit's quality."""
+    """A drift measured from observations: the velocity, its 1-sigma error per axis, the fit's quality
+    and how many observations were set aside as outliers."""
 
     drift: Drift
     sigma_mps: float
     observations: int
     span_s: float
     residual_m: float
+    outliers: int = 0
 
     def to_dict(self) -> dict[str, object]:
         return {**self.drift.to_dict(), "sigma_mps": round(self.sigma_mps, 4), "observations": self.observations,
-                "span_s": round(self.span_s, 2), "residual_m": round(self.residual_m, 3)}
+                "span_s": round(self.span_s, 2), "residual_m": round(self.residual_m, 3), "outliers": self.outliers}
+
+
+#: An observation further than this many robust sigmas from the fitted line is an outlier ...
+OUTLIER_SIGMAS = 3.5
+#: ... unless it is within this distance of it (metres: georeferencing noise is never smaller).
+OUTLIER_FLOOR_M = 0.5
 
 
 def estimate_drift(times_s: Sequence[float], centroids_en: Sequence[Sequence[float]],
                    min_observations: int = 3, min_span_s: float = 5.0) -> DriftEstimate:
-    """Least-squares velocity of the slick's centroid over time (ENU metres, seconds).
+    """Least-squares velocity of the slick's centroid over time (ENU metres, seconds), robust to outliers.
 
-    The 1-sigma error is the usual slope error from the residuals (the larger of the two
-    axes); it is at least the noise over the span, so a short track cannot claim precision.
+    A sighting can be wrong (the first frame of a climb that shows most but not all of the slick,
+    a decoy fused into it): the line is fitted, observations further from it than
+    :data:`OUTLIER_SIGMAS` robust sigmas (1.4826 x the median distance, at least
+    :data:`OUTLIER_FLOOR_M`) are set aside, and it is fitted again, until nothing changes. The
+    1-sigma error is the usual slope error from the remaining residuals (the larger of the two axes).
 
     >>> t = [0.0, 10.0, 20.0, 30.0]
     >>> est = estimate_drift(t, [(0.2 * s, -0.1 * s) for s in t])
     >>> round(est.drift.east_mps, 3), round(est.drift.north_mps, 3), est.observations
     (0.2, -0.1, 4)
+    >>> est = estimate_drift(t + [40.0], [(0.2 * s, -0.1 * s) for s in t] + [(30.0, 30.0)])
+    >>> round(est.drift.east_mps, 3), est.outliers
+    (0.2, 1)
     """
     t = np.asarray(times_s, dtype=float)
     xy = np.asarray(centroids_en, dtype=float).reshape(-1, 2)
     if len(t) != len(xy):
         raise InputError(f"{len(t)} times but {len(xy)} centroids; give one time per observation")
     ok = np.isfinite(t) & np.isfinite(xy).all(axis=1)
-    t, xy = t[ok], xy[ok]
+    order = np.argsort(t[ok], kind="stable")
+    t, xy = t[ok][order], xy[ok][order]
+    _enough(t, min_observations, min_span_s)
+    keep = np.ones(len(t), dtype=bool)
+    fit_at = _robust_line(t, xy)           # a first line that outliers cannot pull (their leverage)
+    for _ in range(10):
+        distance = np.hypot(*(xy - fit_at(t)).T)
+        limit = max(OUTLIER_SIGMAS * 1.4826 * float(np.median(distance[keep])), OUTLIER_FLOOR_M)
+        inliers = distance <= limit
+        if np.array_equal(inliers, keep):
+            break
+        keep = inliers
+        _enough(t[keep], min_observations, min_span_s)
+        slope, fit_at = _line(t[keep], xy[keep])
+    _enough(t[keep], min_observations, min_span_s)
+    tk, xyk = t[keep], xy[keep]
+    slope, fit_at = _line(tk, xyk)
+    res = xyk - fit_at(tk)
+    tc = tk - tk.mean()
+    noise = np.sqrt((res ** 2).sum(axis=0) / max(len(tk) - 2, 1))
+    sigma = float(np.max(noise) / math.sqrt(float(tc @ tc)))
+    return DriftEstimate(Drift(float(slope[0]), float(slope[1]), source="estimated"), sigma, len(tk),
+                         float(tk.max() - tk.min()), float(np.sqrt((res ** 2).sum(axis=1).mean())),
+                         int(len(t) - len(tk)))
+
+
+def _enough(t: np.ndarray, min_observations: int, min_span_s: float) -> None:
     if len(t) < min_observations:
         raise InputError(f"{len(t)} usable observations of the slick; at least {min_observations} are needed "
                          "to measure its drift")
@@ -145,16 +186,27 @@ def estimate_drift(times_s: Sequence[float], centroids_en: Sequence[Sequence[flo
     if span < min_span_s:
         raise InputError(f"the observations span {span:.1f} s; at least {min_span_s:.0f} s are needed to "
                          "measure the drift (keep watching the slick, or give the current and wind)")
-    tc = t - t.mean()
-    sxx = float(tc @ tc)
-    slope = (tc @ (xy - xy.mean(axis=0))) / sxx
-    fit = xy.mean(axis=0) + np.outer(tc, slope)
-    res = xy - fit
-    dof = max(len(t) - 2, 1)
-    noise = np.sqrt((res ** 2).sum(axis=0) / dof)
-    sigma = float(np.max(noise) / math.sqrt(sxx))
-    return DriftEstimate(Drift(float(slope[0]), float(slope[1]), source="estimated"), sigma, len(t), span,
-                         float(np.sqrt((res ** 2).sum(axis=1).mean())))
+
+
+def _robust_line(t: np.ndarray, xy: np.ndarray) -> Any:
+    """A line through time-sorted (t, xy) that tolerates a minority of wild points: the median of the
+    slopes between each point and the one half the series later, and the median offset."""
+    h = max(len(t) // 2, 1)
+    dt = t[h:] - t[:-h]
+    good = dt > 0
+    if not good.any():
+        return _line(t, xy)[1]
+    slope = np.median((xy[h:] - xy[:-h])[good] / dt[good, None], axis=0)
+    offset = np.median(xy - np.outer(t, slope), axis=0)
+    return lambda at: offset + np.outer(np.asarray(at, dtype=float), slope)
+
+
+def _line(t: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, Any]:
+    """Least-squares line through (t, xy): its slope (per axis) and a function giving its points at times."""
+    t_mean, xy_mean = t.mean(), xy.mean(axis=0)
+    tc = t - t_mean
+    slope = (tc @ (xy - xy_mean)) / float(tc @ tc)
+    return slope, lambda at: xy_mean + np.outer(np.asarray(at, dtype=float) - t_mean, slope)
 
 
 @dataclass(frozen=True)

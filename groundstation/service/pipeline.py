@@ -310,10 +310,12 @@ class Operation:
             return None
         good = est.sigma_mps <= rules.max_sigma_mps
         self.services.fleet.event(
-            "drift", f"drift measured from {est.observations} sightings over {est.span_s:.0f} s: "
+            "drift", f"drift measured from {est.observations} sightings over {est.span_s:.0f} s"
+                     + (f" ({est.outliers} set aside as outliers)" if est.outliers else "") + ": "
                      f"{est.drift.speed_mps:.3f} +- {est.sigma_mps:.3f} m/s toward {est.drift.bearing_deg:.0f} deg"
                      + ("" if good else f"; too uncertain (> {rules.max_sigma_mps} m/s), planning with the forecast"),
-            data={"estimate": est.to_dict(), "used": good})
+            data={"estimate": est.to_dict(), "used": good,
+                  "sightings": [[round(v, 2) for v in s] for s in sightings[-200:]]})
         return est.drift if good else None
 
     async def _awaiting(self) -> None:

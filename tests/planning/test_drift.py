@@ -63,6 +63,20 @@ def test_estimate_recovers_a_drift_within_its_own_error_bars() -> None:
     assert est.drift.source == "estimated"
 
 
+def test_a_wild_first_sighting_is_set_aside() -> None:
+    """What the demo's camera gave once (seed 6): the first frame "with the whole slick" at the bottom of
+    the climb showed only part of it, 25 m off; 16 good sightings follow. Plain least squares made that
+    0.25 +- 0.08 m/s toward 359 deg; the truth is 0.10 toward 45."""
+    rng = np.random.default_rng(6)
+    t = np.r_[64.5, np.linspace(72.0, 109.5, 16)]
+    xy = (5.5, 4.8) + np.outer(t - 72.0, (0.0707, 0.0707)) + rng.normal(0.0, 0.05, (len(t), 2))
+    xy[0] = (13.8, -15.4)
+    est = estimate_drift(t, xy)
+    assert est.outliers == 1 and est.observations == 16
+    assert math.hypot(est.drift.east_mps - 0.0707, est.drift.north_mps - 0.0707) < 0.01
+    assert est.sigma_mps < 0.005 and est.drift.bearing_deg == pytest.approx(45.0, abs=5.0)
+
+
 def test_estimate_refuses_too_little_evidence_and_skips_non_finite_points() -> None:
     with pytest.raises(InputError, match="at least 3"):
         estimate_drift([0.0, 10.0], [(0, 0), (1, 1)])
