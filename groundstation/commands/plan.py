@@ -14,7 +14,7 @@ import json
 import math
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -23,6 +23,9 @@ from groundstation.errors import InputError
 from groundstation.geo import LocalFrame
 from groundstation.io.profiles import DEFAULT_PROFILES_PATH, read_profiles
 from groundstation.model import BorderParams, BorderPlan, CoverageParams, GeoPoint, Mission, Plan, Spill, VehicleProfile
+
+if TYPE_CHECKING:
+    from groundstation.planning.drift import Drift
 
 #: Default launch point: the support vessel, this far south of the slick's southern edge.
 DEFAULT_STANDOFF_M = 150.0
@@ -130,7 +133,7 @@ def _drift_arguments(g: argparse._ArgumentGroup) -> None:
                    help="time on deck between UAV sorties (each later sortie is moved for that start)")
 
 
-def _drift(args: argparse.Namespace) -> Any:
+def _drift(args: argparse.Namespace) -> Drift:
     from groundstation.planning.drift import Drift, forcing_drift
 
     if args.drift_mps is not None and (args.current_mps is not None or args.wind_mps is not None):
@@ -232,7 +235,7 @@ def _params(args: argparse.Namespace, asv: VehicleProfile) -> tuple[CoveragePara
 
 
 def _write_uav_files(plan: Plan, out: Path, home: GeoPoint, args: argparse.Namespace,
-                     uav: VehicleProfile, moves: list[dict[str, Any]]) -> dict[str, Any]:
+                     uav: VehicleProfile, drift: Drift, moves: list[dict[str, Any]]) -> dict[str, Any]:
     from groundstation.io.qgc import write_qgc_plan
     from groundstation.planning.missions import SprayerConfig, uav_mission, validate_mission
 
@@ -244,7 +247,8 @@ def _write_uav_files(plan: Plan, out: Path, home: GeoPoint, args: argparse.Names
     width = max(2, len(str(len(coverage.sorties))))
     for k in range(len(coverage.sorties)):
         one = uav_mission(coverage, plan.spill.frame, home, sprayer, sortie=k, takeoff_alt_m=args.takeoff_alt_m)
-        one = _moved(one, plan, args, uav, start_s, f"sorties/{k + 1:0{width}d}.plan", moves)
+        one = _moved(one, plan, drift, args.outline_age_min * 60.0 + start_s, uav,
+                     f"sorties/{k + 1:0{width}d}.plan", moves)
         validate_mission(one, max_items=PX4_MAX_ITEMS, max_alt_m=uav.max_altitude_m)
         sorties.append(one)
         start_s += coverage.sorties[k].duration_s + args.refill_min * 60.0
@@ -264,27 +268,27 @@ def _write_uav_files(plan: Plan, out: Path, home: GeoPoint, args: argparse.Names
     return files
 
 
-def _write_asv_file(plan: Plan, out: Path, start: GeoPoint, asv: VehicleProfile,
-                    border: BorderParams, args: argparse.Namespace, moves: list[dict[str, Any]]) -> dict[str, Any]:
+def _write_asv_file(plan: Plan, out: Path, start: GeoPoint, asv: VehicleProfile, border: BorderParams,
+                    args: argparse.Namespace, drift: Drift, moves: list[dict[str, Any]]) -> dict[str, Any]:
     from groundstation.io.wpl import write_wpl
     from groundstation.planning.missions import asv_mission, validate_mission
 
     mission: Mission = asv_mission(plan.asv[0], plan.spill.frame, start, border.sprinkler_servo,
                                    acceptance_radius_m=asv.acceptance_radius_m)
-    mission = _moved(mission, plan, args, asv, args.start_in_min * 60.0, "asv.waypoints", moves)
+    mission = _moved(mission, plan, drift, (args.outline_age_min + args.start_in_min) * 60.0, asv,
+                     "asv.waypoints", moves)
     validate_mission(mission, min_spacing_m=asv.min_wp_spacing_m * 0.999)
     return {"asv_waypoints": str(write_wpl(mission, out / "asv.waypoints")), "asv_items": len(mission.items)}
 
 
-def _moved(mission: Mission, plan: Plan, args: argparse.Namespace, vehicle: VehicleProfile, start_s: float,
+def _moved(mission: Mission, plan: Plan, drift: Drift, elapsed: float, vehicle: VehicleProfile,
            name: str, moves: list[dict[str, Any]]) -> Mission:
-    """The mission moved onto the drifting slick for a start ``start_s`` from now (as it is without a drift)."""
+    """The mission moved onto the slick as it will be when the vehicle starts, ``elapsed`` seconds after the
+    outline was seen (as it is without a drift); what moved is appended to ``moves``."""
     from groundstation.planning.drift import compensate_mission
 
-    drift = _drift(args)
     if drift.is_zero:
         return mission
-    elapsed = args.outline_age_min * 60.0 + start_s
     moved = compensate_mission(mission, plan.spill.frame, drift, elapsed, vehicle,
                                min_spacing_m=vehicle.min_wp_spacing_m if vehicle.kind == "asv" else 0.0)
     moves.append({"file": name, "elapsed_s": elapsed, "shift_first_m": moved.shift_m[0],
@@ -407,12 +411,14 @@ def run(args: argparse.Namespace) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     _, border = _params(args, asv)
+    drift = _drift(args)
     moves: list[dict[str, Any]] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        files = _write_uav_files(plan, out, _geopoint(spill.frame, uav_home), args, uav, moves)
+        files = _write_uav_files(plan, out, _geopoint(spill.frame, uav_home), args, uav, drift, moves)
         if plan.asv:
-            files.update(_write_asv_file(plan, out, _geopoint(spill.frame, asv_start), asv, border, args, moves))
+            files.update(_write_asv_file(plan, out, _geopoint(spill.frame, asv_start), asv, border, args, drift,
+                                         moves))
     for w in caught:
         messages.append(str(w.message))
         warnings.warn(str(w.message), stacklevel=1)
@@ -421,7 +427,6 @@ def run(args: argparse.Namespace) -> int:
     files["figure"] = str(plan_figure(plan, out / "plan.png"))
     compare = _compare(spill, asv, border, asv_start) if args.compare else None
     report = build_report(plan, args, uav, asv, files, messages, compare)
-    drift = _drift(args)
     report["drift"] = _jsonable({**drift.to_dict(), "outline_age_s": args.outline_age_min * 60.0,
                                  "start_in_s": args.start_in_min * 60.0, "refill_s": args.refill_min * 60.0,
                                  "asv_spacing_m": border.spacing_m, "missions": moves})

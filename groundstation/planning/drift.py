@@ -26,7 +26,7 @@ Where the velocity comes from: :func:`forcing_drift` (current + windage x wind) 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -79,6 +79,13 @@ class Drift:
     def to_dict(self) -> dict[str, float | str]:
         return {"east_mps": self.east_mps, "north_mps": self.north_mps, "speed_mps": round(self.speed_mps, 4),
                 "bearing_deg": round(self.bearing_deg, 1), "source": self.source}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, object] | None) -> Drift:
+        """The inverse of :meth:`to_dict` (extra keys ignored; missing or None = a still slick)."""
+        data = data or {}
+        return cls(float(data.get("east_mps", 0.0)), float(data.get("north_mps", 0.0)),  # type: ignore[arg-type]
+                   str(data.get("source", "none")))
 
 
 def forcing_drift(current_en_mps: Sequence[float], wind_en_mps: Sequence[float], windage: float = WINDAGE,

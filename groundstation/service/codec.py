@@ -73,6 +73,11 @@ def mission_from_json(data: dict[str, Any]) -> Mission:
         raise InputError(f"a stored mission is malformed ({exc}); plan it again") from exc
 
 
+def flown_mission(row: dict[str, Any]) -> Mission:
+    """A stored mission row's mission as last uploaded: moved with the drift when it was, else as planned."""
+    return mission_from_json(row.get("flown") or row["mission"])
+
+
 def spill_geojson(spill: Spill) -> dict[str, Any]:
     """The spill as a WGS84 FeatureCollection with one ``slick`` feature."""
     wgs = spill.frame.geom_to_wgs84(spill.geometry)

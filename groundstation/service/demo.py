@@ -325,13 +325,13 @@ def _asv_loop_en(services: Any, plan_id: int | None, frame: LocalFrame) -> list[
     if plan_id is None:
         return []
     from groundstation.planning.missions import nav_positions
-    from groundstation.service.codec import mission_from_json
+    from groundstation.service.codec import flown_mission
 
     try:
         row = services.store.missions.for_plan_vehicle(plan_id, "asv1")
     except GroundStationError:
         return []
-    mission = mission_from_json(row["flown"] or row["mission"])
+    mission = flown_mission(row)
     out = []
     for lat, lon in nav_positions(mission.items):
         e, n = frame.to_enu(lon, lat)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 import math
 import time
@@ -26,7 +25,7 @@ from groundstation.links.base import VehicleLink
 from groundstation.model import ROAZ_II, STORK_I, GeoPoint, Mission, VehicleProfile, VehicleState
 from groundstation.planning.drift import Compensation, Drift, compensate_mission
 from groundstation.planning.missions import nav_positions
-from groundstation.service.codec import mission_from_json, mission_to_json, state_to_json
+from groundstation.service.codec import flown_mission, mission_from_json, mission_to_json, state_to_json
 from groundstation.service.config import ServiceConfig, VehicleConfig
 from groundstation.service.events import EventBus
 from groundstation.service.safety import check_mission
@@ -240,7 +239,7 @@ class Fleet:
             self.event("resync", f"{handle.vehicle_id}: holds {len(held)} mission items; none uploaded by us",
                        vehicle_id=handle.vehicle_id, data={"count": len(held)})
             return
-        ours = mission_from_json(row["flown"] or row["mission"])
+        ours = flown_mission(row)
         if same_route(ours, held):
             handle.mission_id = row["id"]
             self.event("resync", f"{handle.vehicle_id}: holds mission {row['id']} as uploaded "
@@ -302,12 +301,10 @@ class Fleet:
                           report: dict[str, Any]) -> tuple[Mission, Compensation | None]:
         """The plan's mission moved onto the slick as it will be when the vehicle gets there (drift in the
         plan's report; none = as planned). ETAs count from where the vehicle is now."""
-        info = report.get("drift") or {}
-        drift = Drift(float(info.get("east_mps", 0.0)), float(info.get("north_mps", 0.0)),
-                      str(info.get("source", "none")))
+        drift = Drift.from_dict(report.get("drift"))
         if drift.is_zero:
             return mission, None
-        elapsed = max(self.clock() - float(info["seen_s"]), 0.0)
+        elapsed = max(self.clock() - float(report["drift"]["seen_s"]), 0.0)
         frame = LocalFrame(mission.home.lat_deg, mission.home.lon_deg)
         state = handle.state
         start = None
@@ -384,7 +381,7 @@ class Fleet:
         self.store.missions.record_upload(row["id"], handle.vehicle_id, who, True,
                                           f"{len(mission)} items" + (f"; {moved.summary()}" if moved else ""))
         self.store.missions.update(row["id"], status=mission_move(row["status"], MissionStatus.UPLOADED).value,
-                                   current=-1, flown=json.dumps(mission_to_json(mission)) if moved else None)
+                                   current=-1, flown=mission_to_json(mission) if moved else None)
         if moved is not None:
             handle.moved_at, handle.moved_speed_mps = self.clock(), moved.drift.speed_mps
             self.event("drift", f"{handle.vehicle_id}: mission {row['id']} {moved.summary()}",

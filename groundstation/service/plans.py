@@ -169,8 +169,9 @@ class PlanService:
         row = self.store.plans.get(plan_id)
         spill = spill_from_row(self.store.spills.get(row["spill_id"]))
         info = row["report"].get("drift") or {}
-        drift = Drift(float(info.get("east_mps", 0.0)), float(info.get("north_mps", 0.0)), str(info.get("source", "none")))
-        age = max(self.fleet.clock() - float(info.get("seen_s", self.fleet.clock())), 0.0)
+        drift = Drift.from_dict(info)
+        now = self.fleet.clock()
+        age = max(now - float(info.get("seen_s", now)), 0.0)
         moved = predicted_spill(spill, drift, age)
         feature = {"type": "Feature", "geometry": mapping(spill.frame.geom_to_wgs84(moved.geometry)),
                    "properties": {"layer": "predicted_slick", "plan_id": plan_id, "age_s": round(age, 1),

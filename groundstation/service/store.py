@@ -228,6 +228,8 @@ class Missions:
         allowed = {"status", "current", "count", "flown"}
         if not values or set(values) - allowed:
             raise InputError(f"mission fields that can change: {sorted(allowed)}")
+        if values.get("flown") is not None:        # a mission (dict), stored as JSON like ``mission``
+            values["flown"] = json.dumps(values["flown"])
         cols = ", ".join(f"{k}=?" for k in values)
         self.db.execute(f"UPDATE missions SET {cols}, updated=? WHERE id=?", (*values.values(), time.time(), mission_id))
 
