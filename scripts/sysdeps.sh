@@ -3,6 +3,8 @@
 set -u
 need=()
 command -v ffmpeg >/dev/null 2>&1 || need+=(ffmpeg)
+# bc: PX4 SITL's start script uses it for the speed factor (the sitl test tier)
+command -v bc >/dev/null 2>&1 || need+=(bc)
 command -v chromium >/dev/null 2>&1 || [ -x /usr/bin/chromium ] || need+=(chromium)
 # gst-rtsp-server for tests/perception/test_video_rtsp.py, driven by the system Python (PyGObject)
 gst_rtsp="import gi; gi.require_version('Gst', '1.0'); gi.require_version('GstRtspServer', '1.0')
