@@ -1,17 +1,17 @@
-"""Shared fixtures. Helpers live in tests/support.py (``import sitl_support
-from sitl_support import Px4Sitl, start_px4
-from support import ...``)."""
+"""Shared fixtures. Helpers live in tests/support.py (``from support import ...``); the real autopilots in
+tests/sitl_support.py."""
 
 from __future__ import annotations
 
 import os
-from pathlib import Path
-
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from hypothesis import settings
 
+import sitl_support
+from sitl_support import Px4Sitl, start_px4
 from support import ARTIFACTS, DATA, ROOT, SCENARIO_NAMES, SCENARIOS, SHARED, scenario_geometry_wgs84, shared_path
 
 # Under CI the property tests draw the same examples every run (a red CI is then reproducible and a green one
