@@ -41,6 +41,7 @@ from typing import Any
 
 from groundstation.geo import LocalFrame
 from groundstation.model import ROAZ_II, GeoPoint, MavCmd, VehicleProfile
+from groundstation.sim.asv_ardupilot import ArduPilotExtras
 from groundstation.sim.transport import DIALECT as mavlink
 from groundstation.sim.transport import LinkFaults, MavlinkEndpoint
 from groundstation.sim.world import SimClock, World
@@ -183,7 +184,7 @@ class MockASV:
                  world: World | None = None, sprinkler: Sprinkler | None = None, telemetry_hz: float = 5.0,
                  wp_radius_m: float | None = None, max_items: int = 700, windage: float = 0.03,
                  request_resend_s: float = 1.0, upload_timeout_s: float = 8.0,
-                 legacy_requests: bool = False) -> None:
+                 legacy_requests: bool = True, clock_ahead_s: float = 0.0) -> None:
         self.home = home or profile.home or GeoPoint(41.1790, -8.7150)
         self.profile = profile
         self.world = world or World(frame=LocalFrame(self.home.lat_deg, self.home.lon_deg),
@@ -199,12 +200,14 @@ class MockASV:
         self.upload_timeout_s = upload_timeout_s
         self.legacy_requests = legacy_requests
         self.endpoint = MavlinkEndpoint(system_id=sysid, component_id=1, target=target, bind=bind,
-                                        faults=link_faults, signing_key=signing_key, on_message=self._on_message)
+                                        faults=link_faults, on_message=self._on_message)
         self.sysid = sysid
+        self.ardupilot = ArduPilotExtras(self, clock_ahead_s)
+        self.ardupilot.install_codec(signing_key)
         east, north = self.frame.to_enu(self.home.lon_deg, self.home.lat_deg)
         self.boat = BoatState(east_m=float(east), north_m=float(north))
         self._home_enu = (float(east), float(north))
-        self.mode = "HOLD"
+        self.mode = "MANUAL"                    # ArduRover: INITIALISING, then MANUAL
         self.armed = False
         self.mission: list[Message] = []        # items 1..N as MISSION_ITEM_INT (home excluded)
         self.current_seq = 0
@@ -228,6 +231,7 @@ class MockASV:
             "MISSION_CLEAR_ALL": self._on_clear_all, "MISSION_SET_CURRENT": self._on_set_current_msg,
             "MISSION_ACK": lambda m: None, "COMMAND_LONG": self._on_command, "COMMAND_INT": self._on_command,
             "SET_MODE": self._on_set_mode_msg, "SET_POSITION_TARGET_GLOBAL_INT": self._on_position_target,
+            **self.ardupilot.handlers(),
         }
 
     # ---------------------------------------------------------------- lifecycle
@@ -424,7 +428,7 @@ class MockASV:
             self._send(_as_legacy_item(item, msg, int(msg.seq == self.current_seq)))
             return
         self._send(mavlink.MAVLink_mission_item_int_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), msg.seq, _DOWNLOAD_FRAME.get(item.frame, item.frame),
+            msg.get_srcSystem(), msg.get_srcComponent(), msg.seq, _download_frame(item),
             item.command, int(msg.seq == self.current_seq), item.autocontinue, item.param1, item.param2,
             item.param3, item.param4, item.x, item.y, item.z, _MISSION))
 
@@ -509,7 +513,8 @@ class MockASV:
             self._statustext(f"Mode change to {mode} failed: requires position", mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_RESULT_FAILED
         if mode == "AUTO" and not self.mission:
-            self._statustext("Mode change to AUTO failed: no mission", mavlink.MAV_SEVERITY_WARNING)
+            self._statustext("No Mission. Can't set AUTO.", mavlink.MAV_SEVERITY_WARNING)
+            self._statustext("Flight mode change failed", mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_RESULT_FAILED
         if mode == "GUIDED":
             self.guided_target = (self.boat.east_m, self.boat.north_m)
@@ -526,8 +531,10 @@ class MockASV:
         return result
 
     def _set_servo(self, channel: int, pwm_us: int) -> int:
-        if not 1 <= channel <= 16:
-            return mavlink.MAV_RESULT_DENIED
+        refusal = self.ardupilot.servo_refusal(channel)
+        if refusal is not None:
+            self._statustext(refusal)
+            return mavlink.MAV_RESULT_FAILED
         was_on = self.sprinkler_on
         self.servos[channel] = pwm_us
         if self.sprinkler_on != was_on:
@@ -573,6 +580,7 @@ class MockASV:
 
     def _step(self, dt: float, now: float) -> None:
         self._failsafes()
+        self.ardupilot.tick()
         target = self._target(now) if self.armed else None
         wind, current = self.world.wind, self.world.current
         drift = (current.east + self.windage * wind.east, current.north + self.windage * wind.north)
@@ -644,7 +652,8 @@ class MockASV:
             self._statustext("Mission Complete")
         else:
             self.current_seq += 1
-        self._send_mission_current()
+        if self.mission_complete or self.mission[self.current_seq - 1].command < _NAV_LAST:
+            self._send_mission_current()      # ArduRover: a DO item runs at once and is never "current"
 
     def _failsafes(self) -> None:
         if self.faults.gps_lost and self.mode in _DRIVING_MODES:
@@ -687,6 +696,7 @@ class MockASV:
             self._send_heartbeat()
             self._send_status()
             self._send_mission_current()
+            self.ardupilot.send_system_time()
 
     def _boot_ms(self) -> int:
         return int((time.monotonic() - self._boot) * 1000) & 0xFFFFFFFF
@@ -697,7 +707,7 @@ class MockASV:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         if self.mode in ("AUTO", "GUIDED", "RTL"):
             base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        status = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        status = mavlink.MAV_STATE_ACTIVE           # ArduRover: ACTIVE even disarmed (armed: base_mode & 128)
         self._send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
                                                      base, MODES[self.mode], status, 3))
 
@@ -744,7 +754,7 @@ class MockASV:
         state = (mavlink.MISSION_STATE_NO_MISSION if not self.mission else
                  mavlink.MISSION_STATE_COMPLETE if self.mission_complete else
                  mavlink.MISSION_STATE_ACTIVE if self.mode == "AUTO" else mavlink.MISSION_STATE_NOT_STARTED)
-        total = len(self.mission) if self.mission else 65535  # spec: home excluded; UINT16_MAX = no mission
+        total = len(self.mission)           # home excluded; ArduRover 4.5.7 says 0 (not UINT16_MAX) for none
         self._send(mavlink.MAVLink_mission_current_message(self.current_seq, total, state))
 
     def _send_home(self) -> None:
@@ -778,9 +788,14 @@ def _as_legacy_item(item: Message, request: Message, current: int) -> Message:
     """ArduPilot answers a legacy MISSION_REQUEST with a legacy MISSION_ITEM (float degrees)."""
     scale = 1e-7 if item.frame in _GLOBAL_FRAMES else 1.0
     return mavlink.MAVLink_mission_item_message(
-        request.get_srcSystem(), request.get_srcComponent(), item.seq, _DOWNLOAD_FRAME.get(item.frame, item.frame),
+        request.get_srcSystem(), request.get_srcComponent(), item.seq, _download_frame(item),
         item.command, current, item.autocontinue, item.param1, item.param2, item.param3, item.param4,
         item.x * scale, item.y * scale, item.z, _MISSION)
+
+
+def _download_frame(item: Message) -> int:
+    """ArduPilot's frame numbers on download: non-INT, and 0 for a DO item (it stores no frame for those)."""
+    return 0 if item.command >= _NAV_LAST else _DOWNLOAD_FRAME.get(item.frame, item.frame)
 
 
 def _result(ok: bool, failure: int) -> int:

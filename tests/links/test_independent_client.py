@@ -94,7 +94,7 @@ async def test_mavwp_uploads_downloads_and_reads_the_mode_of_the_mock_asv(tmp_pa
         result = await asyncio.to_thread(mavwp_session, port, ASV_SYSID, wpl, "AUTO")
         assert result["ack"] == mavutil.mavlink.MAV_MISSION_ACCEPTED
         assert result["vehicle_type"] == mavutil.mavlink.MAV_TYPE_SURFACE_BOAT
-        assert result["first_mode"] == "HOLD"
+        assert result["first_mode"] == "MANUAL"             # as ArduRover after INITIALISING
         assert result["modes"][-1] == "AUTO" and mock.mode == "AUTO"
         assert mock.mission_positions() == [pytest.approx(p, abs=1e-6) for p in WAYPOINTS]
     downloaded = result["downloaded"]

@@ -29,6 +29,10 @@ def e7(east_m: float, north_m: float) -> tuple[int, int]:
     return round(float(lat) * 1e7), round(float(lon) * 1e7)
 
 
+#: ArduRover (and the mock, by default) asks items with the legacy MISSION_REQUEST.
+REQUESTS = ("MISSION_REQUEST", "MISSION_REQUEST_INT")
+
+
 class Gcs(GcsBase):
     """A bare ground station (pymavlink codec on a UDP endpoint) talking to the mock boat."""
 
@@ -84,7 +88,8 @@ async def test_heartbeat_is_an_ardupilot_boat(boat_gcs: tuple[MockASV, Gcs]) -> 
     hb = await gcs.heartbeat()
     assert (hb.get_srcSystem(), hb.get_srcComponent()) == (SYSID, 1)
     assert hb.type == mav.MAV_TYPE_SURFACE_BOAT and hb.autopilot == mav.MAV_AUTOPILOT_ARDUPILOTMEGA
-    assert hb.custom_mode == MODES["HOLD"] == 4
+    assert hb.custom_mode == MODES["MANUAL"] == 0        # ArduRover after INITIALISING
+    assert hb.system_status == mav.MAV_STATE_ACTIVE       # even disarmed, as ArduRover
     assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
 
 
@@ -101,7 +106,7 @@ async def test_mode_change_is_acked_and_heartbeat_goes_out_at_once(boat_gcs: tup
 async def test_auto_needs_a_mission(boat_gcs: tuple[MockASV, Gcs]) -> None:
     mock, gcs = boat_gcs
     assert await gcs.command(176, 1, MODES["AUTO"]) == mav.MAV_RESULT_FAILED
-    assert mock.mode == "HOLD"
+    assert mock.mode == "MANUAL"
 
 
 async def test_upload_keeps_home_at_seq_0_and_download_shows_it(boat_gcs: tuple[MockASV, Gcs]) -> None:
@@ -123,18 +128,18 @@ async def test_upload_keeps_home_at_seq_0_and_download_shows_it(boat_gcs: tuple[
 async def test_out_of_order_item_gets_invalid_sequence_and_upload_goes_on(boat_gcs: tuple[MockASV, Gcs]) -> None:
     mock, gcs = boat_gcs
     gcs.mav.mission_count_send(SYSID, 1, 3, 0)
-    assert (await gcs.expect("MISSION_REQUEST_INT")).seq == 0
+    assert (await gcs.expect(REQUESTS)).seq == 0
     gcs.item(2, 10, 10)
     assert (await gcs.expect("MISSION_ACK")).type == mav.MAV_MISSION_INVALID_SEQUENCE
     gcs.item(0)
-    assert (await gcs.expect("MISSION_REQUEST_INT")).seq == 1
+    assert (await gcs.expect(REQUESTS)).seq == 1
 
 
 async def test_vehicle_re_requests_then_cancels_a_stalled_upload(boat_gcs: tuple[MockASV, Gcs]) -> None:
     mock, gcs = boat_gcs
     assert await gcs.upload([(0, 50)]) == mav.MAV_MISSION_ACCEPTED
     gcs.mav.mission_count_send(SYSID, 1, 5, 0)
-    seqs = [(await gcs.expect("MISSION_REQUEST_INT", 1.0)).seq for _ in range(3)]
+    seqs = [(await gcs.expect(REQUESTS, 1.0)).seq for _ in range(3)]
     assert seqs == [0, 0, 0]                       # re-requested every request_resend_s
     ack = await gcs.expect("MISSION_ACK", 2.0)
     assert ack.type == mav.MAV_MISSION_OPERATION_CANCELLED
@@ -144,7 +149,7 @@ async def test_vehicle_re_requests_then_cancels_a_stalled_upload(boat_gcs: tuple
 async def test_download_during_upload_is_denied(boat_gcs: tuple[MockASV, Gcs]) -> None:
     _, gcs = boat_gcs
     gcs.mav.mission_count_send(SYSID, 1, 4, 0)
-    await gcs.expect("MISSION_REQUEST_INT")
+    await gcs.expect(REQUESTS)
     gcs.mav.mission_request_list_send(SYSID, 1, 0)
     assert (await gcs.expect("MISSION_ACK")).type == mav.MAV_MISSION_DENIED
 
@@ -183,7 +188,7 @@ async def test_mission_runs_with_item_reached_and_sprinkler_log(boat_gcs: tuple[
     gcs.mav.mission_count_send(SYSID, 1, 5, 0)
     plan = {1: ("wp", 0, 40), 2: ("servo", 10, 1900), 3: ("wp", 40, 80), 4: ("servo", 10, 1100)}
     while True:
-        msg = await gcs.expect(("MISSION_REQUEST_INT", "MISSION_ACK"))
+        msg = await gcs.expect((*REQUESTS, "MISSION_ACK"))
         if msg.get_type() == "MISSION_ACK":
             break
         kind, a, b = plan.get(msg.seq, ("wp", 0, 0))

@@ -1,0 +1,245 @@
+"""The mission-transfer half of the ASV link: retransmission timer, the upload state machine, exchanges.
+
+MAVLink mission protocol (https://mavlink.io/en/services/mission.html), ArduPilot flavour:
+
+* upload: ``MISSION_COUNT`` -> the vehicle asks each item with ``MISSION_REQUEST_INT`` or (ArduPilot
+  4.5.7, always) the legacy ``MISSION_REQUEST``; both are answered with ``MISSION_ITEM_INT`` ->
+  ``MISSION_ACK``. ``MISSION_ACK INVALID_SEQUENCE`` during an upload is not an error (ArduPilot
+  sends it for a duplicate item and re-requests).
+* download: ``MISSION_REQUEST_LIST`` -> ``MISSION_COUNT`` -> ``MISSION_REQUEST_INT`` per item ->
+  ``MISSION_ITEM_INT`` -> our ``MISSION_ACK``.
+* every message that needs an answer is re-sent after a retransmission timeout from the measured
+  round trip (RFC 6298 style); a transfer fails with :class:`LinkTimeout` when nothing moves it
+  forward for ``transfer_timeout_s``.
+
+The functions take the link (:class:`groundstation.links.asv.AsvLink`) for its send path, mailboxes,
+target and timer; they hold no state of their own beyond one transfer.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Callable
+from enum import Enum
+from typing import TYPE_CHECKING
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from groundstation.errors import LinkTimeout, MissionRejected
+from groundstation.links.asv_wire import (_MISSION_ADVICE, MISSION_TYPE, REQUESTS, Message, item_from_wire,
+                                          item_to_wire, item_with_seq, mission_result_name)
+from groundstation.model import MissionItem
+
+if TYPE_CHECKING:
+    from groundstation.links.asv import AsvLink
+
+
+class TransferState(Enum):
+    IDLE = "idle"
+    VALIDATING = "validating"
+    SENDING_COUNT = "sending count"
+    SENDING_ITEMS = "sending items"
+    VERIFYING = "verifying"
+    DOWNLOADING = "downloading"
+    DONE = "done"
+    FAILED = "failed"
+
+
+class RetransmitTimer:
+    """Retransmission timeout from measured round trips (RFC 6298), clamped to [min, max].
+
+    Each silent timeout stretches it by half; any progress of the transfer (or a fresh round-trip
+    sample) brings it back to the measured value: losses on a radio link are not congestion.
+    """
+
+    def __init__(self, initial_s: float, min_s: float, max_s: float) -> None:
+        self._base = initial_s
+        self._min, self._max = min_s, max_s
+        self._srtt: float | None = None
+        self._rttvar = 0.0
+        self._factor = 1.0
+
+    @property
+    def rto_s(self) -> float:
+        return min(self._max, self._base * self._factor)
+
+    def sample(self, rtt_s: float) -> None:
+        if self._srtt is None:
+            self._srtt, self._rttvar = rtt_s, rtt_s / 2
+        else:
+            self._rttvar = 0.75 * self._rttvar + 0.25 * abs(self._srtt - rtt_s)
+            self._srtt = 0.875 * self._srtt + 0.125 * rtt_s
+        self._base = min(self._max, max(self._min, self._srtt + 4 * self._rttvar))
+        self._factor = 1.0
+
+    def progress(self) -> None:
+        self._factor = 1.0
+
+    def backoff(self) -> None:
+        self._factor = min(self._factor * 1.5, 32.0)
+
+
+class Mailbox:
+    """Messages of some types, queued for one waiting coroutine."""
+
+    def __init__(self, kinds: frozenset[str]) -> None:
+        self.kinds = kinds
+        self.queue: asyncio.Queue[Message] = asyncio.Queue()
+
+    async def get(self, timeout_s: float) -> Message | None:
+        try:
+            return await asyncio.wait_for(self.queue.get(), timeout_s)
+        except TimeoutError:
+            return None
+
+
+
+class Upload:
+    """One mission upload (MISSION_COUNT, answer requests, final MISSION_ACK) with its state."""
+
+    def __init__(self, link: AsvLink, items: tuple[MissionItem, ...]) -> None:
+        self.link = link
+        target = link._target()
+        self.wire = [item_to_wire(item, seq, target) for seq, item in enumerate(items)]
+        self.pending: Message = mavlink.MAVLink_mission_count_message(*target, len(items), MISSION_TYPE)
+        self.highest_sent = -1
+        self.sent_at = 0.0
+        self.resent = False
+        self.last_error: int | None = None
+
+    async def run(self) -> bool | None:
+        """True: ACCEPTED. False: an error ACK after the last item (ambiguous). None: silence after the last item."""
+        link = self.link
+        link.transfer_state = TransferState.SENDING_COUNT
+        with link._mailbox("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK") as box:
+            self._transmit(self.pending, resent=False)
+            deadline = time.monotonic() + link.config.transfer_timeout_s
+            while True:
+                msg = await box.get(link._rto.rto_s)
+                if msg is None:
+                    deadline = self._on_silence(deadline)
+                    if deadline is None:
+                        return None
+                    continue
+                if not link._for_us(msg):
+                    continue
+                outcome = self._on_reply(msg)
+                if outcome is not None:
+                    return outcome
+                if msg.get_type() in REQUESTS:
+                    deadline = time.monotonic() + link.config.transfer_timeout_s
+
+    def _transmit(self, msg: Message, resent: bool) -> None:
+        self.pending, self.sent_at, self.resent = msg, time.monotonic(), resent
+        self.link._send(msg)
+
+    def _on_silence(self, deadline: float) -> float | None:
+        if time.monotonic() > deadline:
+            if self.highest_sent == len(self.wire) - 1:
+                return None  # the last item went out; its ACK may be lost: the verify decides
+            self._cancel()
+            check_deadline(self.link, deadline, f"upload (item {self.highest_sent + 1} of {len(self.wire)})")
+        self.link._rto.backoff()
+        self._transmit(self.pending, resent=True)
+        return deadline
+
+    def _on_reply(self, msg: Message) -> bool | None:
+        if msg.get_type() in REQUESTS:
+            self._answer(msg.seq)
+            return None
+        if msg.type == mavlink.MAV_MISSION_ACCEPTED:
+            return True if self.highest_sent == len(self.wire) - 1 else None
+        if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+            self._skip_ahead()
+            return None
+        if msg.type == mavlink.MAV_MISSION_ERROR and self.highest_sent == len(self.wire) - 1:
+            self.last_error = int(msg.type)
+            return False  # a refused last item, or ArduPilot's answer to it re-sent after a lost ACCEPTED
+        raise rejected(self.link.vehicle_id, msg.type, f"upload (at item {max(self.highest_sent, 0)} of {len(self.wire)})")
+
+    def _answer(self, seq: int) -> None:
+        if not 0 <= seq < len(self.wire):
+            return
+        if seq > self.highest_sent:
+            if self.highest_sent >= 0 and not self.resent and seq == self.highest_sent + 1:
+                self.link._rto.sample(time.monotonic() - self.sent_at)
+            self.link._rto.progress()
+            self.highest_sent = seq
+            self.link.transfer_state = TransferState.SENDING_ITEMS
+        self._transmit(self.wire[seq], resent=False)
+
+    def _skip_ahead(self) -> None:
+        """A re-sent item k was a duplicate: the vehicle has it and its request for k + 1 got lost.
+
+        ArduPilot only re-requests after 1 s; it accepts any item with the sequence number it
+        expects, so send k + 1 now instead of waiting.
+        """
+        seq = self.pending.seq if self.pending.get_type() == "MISSION_ITEM_INT" else -1
+        if self.resent and 0 <= seq < len(self.wire) - 1:
+            self.highest_sent = max(self.highest_sent, seq + 1)
+            self._transmit(self.wire[seq + 1], resent=True)
+
+    def _cancel(self) -> None:
+        target = self.link._target()
+        self.link._send(mavlink.MAVLink_mission_ack_message(*target, mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                                                            MISSION_TYPE))
+
+
+
+async def download_items(link: AsvLink) -> tuple[MissionItem, ...]:
+    """Every item the vehicle holds, seq 0 (home) first."""
+    with link._mailbox("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK") as box:
+        request_list = mavlink.MAVLink_mission_request_list_message(*link._target(), MISSION_TYPE)
+        count_msg = await exchange(link, box, request_list, lambda m: m.get_type() == "MISSION_COUNT",
+                                   "download (mission count)")
+        items = []
+        for seq in range(count_msg.count):
+            request = mavlink.MAVLink_mission_request_int_message(*link._target(), seq, MISSION_TYPE)
+            reply = await exchange(link, box, request, item_with_seq(seq),
+                                   f"download (item {seq} of {count_msg.count})")
+            items.append(item_from_wire(reply))
+        link._send(mavlink.MAVLink_mission_ack_message(*link._target(), mavlink.MAV_MISSION_ACCEPTED, MISSION_TYPE))
+    return tuple(items)
+
+
+async def exchange(link: AsvLink, box: Mailbox, request: Message, accept: Callable[[Message], bool],
+                   what: str) -> Message:
+    """Send ``request`` until a message ``accept`` takes arrives; error ACKs and silence raise."""
+    deadline = time.monotonic() + link.config.transfer_timeout_s
+    sent_at = last_sent = time.monotonic()
+    resent = False
+    link._send(request)
+    while True:
+        msg = await box.get(max(0.0, last_sent + link._rto.rto_s - time.monotonic()))
+        if msg is None:
+            check_deadline(link, deadline, what)
+            link._rto.backoff()
+            link._send(request)
+            last_sent, resent = time.monotonic(), True
+            continue
+        if not link._for_us(msg):
+            continue
+        if accept(msg):
+            if not resent:
+                link._rto.sample(time.monotonic() - sent_at)
+            link._rto.progress()
+            return msg
+        if msg.get_type() == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
+            raise rejected(link.vehicle_id, msg.type, what)
+
+
+def check_deadline(link: AsvLink, deadline: float, what: str) -> None:
+    if time.monotonic() > deadline:
+        raise LinkTimeout(
+            f"{link.vehicle_id} stopped answering during mission {what}: nothing for "
+            f"{link.config.transfer_timeout_s:g} s. Check the radio link and retry; a vehicle that follows "
+            "the MAVLink mission protocol keeps its previous mission after an unfinished upload "
+            "(download it to be sure before starting)", result="TIMEOUT")
+
+
+def rejected(vehicle_id: str, code: int, what: str) -> MissionRejected:
+    name = mission_result_name(code)
+    advice = _MISSION_ADVICE.get(name, "check the mission items and the vehicle's messages")
+    return MissionRejected(f"{vehicle_id} rejected the mission {what}: {name}; {advice}. "
+                           "The vehicle keeps its previous mission.", result=name)
