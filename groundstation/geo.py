@@ -68,9 +68,34 @@ def leixoes() -> LocalFrame:
 
 
 def frame_for(geom_wgs84: BaseGeometry) -> LocalFrame:
-    """A frame centred on a lon/lat geometry's bounding box."""
+    """A frame centred on a lon/lat geometry's bounding box, on the slick also across the antimeridian.
+
+    A slick split at 180 degrees (RFC 7946 section 3.1.9) has parts near -180 and near +180: its
+    plain bounding box spans the globe and would centre the frame near longitude 0, half a world
+    away. When the longitudes span more than 180 degrees they are taken in [0, 360) instead.
+
+    >>> from shapely.geometry import box, MultiPolygon
+    >>> round(frame_for(MultiPolygon([box(179.9, -17.1, 180, -17), box(-180, -17.1, -179.9, -17)])).lon0, 6)
+    180.0
+    """
     minx, miny, maxx, maxy = geom_wgs84.bounds
-    return LocalFrame((miny + maxy) / 2.0, (minx + maxx) / 2.0)
+    return LocalFrame((miny + maxy) / 2.0, central_lon(shapely.get_coordinates(geom_wgs84)[:, 0]))
+
+
+def crosses_antimeridian(lon: Any) -> bool:
+    """Do these longitudes lie on both sides of 180 degrees (a span over 180 degrees, read the short way)?"""
+    lon = np.asarray(lon, float)
+    return bool(lon.size) and float(lon.max() - lon.min()) > 180.0
+
+
+def central_lon(lon: Any) -> float:
+    """The middle of the longitudes' extent, taken the short way round (in [-180, 180])."""
+    lon = np.asarray(lon, float)
+    if not crosses_antimeridian(lon):
+        return float((lon.min() + lon.max()) / 2.0)
+    shifted = np.where(lon < 0.0, lon + 360.0, lon)
+    centre = float((shifted.min() + shifted.max()) / 2.0)
+    return centre - 360.0 if centre > 180.0 else centre
 
 
 def geodesic_area_m2(geom_wgs84: BaseGeometry) -> float:

@@ -37,13 +37,20 @@ from shapely.geometry import MultiPolygon, Polygon, shape
 from shapely.geometry.base import BaseGeometry
 
 from groundstation.errors import GeometryError, SpillFormatError
-from groundstation.geo import LocalFrame, frame_for, geodesic_area_m2
+from groundstation.geo import LocalFrame, crosses_antimeridian, frame_for, geodesic_area_m2
+from groundstation.io.jsonfile import MAX_JSON_DEPTH, check_json_depth
 from groundstation.model import Spill
 
 #: Slicks larger than this are refused (a typo in units, or the wrong file).
 MAX_AREA_M2 = 10_000e6
 #: Slicks smaller than this are refused (degenerate or in the wrong units).
 MIN_AREA_M2 = 1.0
+#: Vertex budget of one slick (all rings): a detailed SAR outline has a few thousand; more is a mistake
+#: or an attack, and every planner stage is at least linear in it.
+MAX_VERTICES = 100_000
+#: Largest archive member (KML in a KMZ, shapefile part in a zip) read, inflated: a small zip can
+#: inflate to gigabytes, so members are read up to this and refused beyond.
+MAX_MEMBER_BYTES = 64 * 1024 * 1024
 
 FORMATS = ("geojson", "kml", "kmz", "shp", "zip", "gml")
 _EXTENSIONS = {
@@ -101,7 +108,15 @@ def spill_from_wgs84(polygons: Iterable[Polygon], frame: LocalFrame | None = Non
     geom_wgs84 = validate_wgs84(list(polygons), source or name or "slick")
     frame = frame or frame_for(geom_wgs84)
     geom_enu = _as_multipolygon(frame.geom_to_enu(geom_wgs84))
+    if crosses_antimeridian(shapely.get_coordinates(geom_wgs84)[:, 0]):
+        geom_enu = _join_at_antimeridian(geom_enu)
     return Spill(geometry=geom_enu, frame=frame, name=name, source=source)
+
+
+def _join_at_antimeridian(geom_enu: MultiPolygon) -> MultiPolygon:
+    """The parts of a slick split at 180 degrees joined again in the local frame (the cut edges coincide
+    there up to rounding: snapped to a millimetre grid, they merge)."""
+    return _as_multipolygon(shapely.union_all(shapely.set_precision(list(geom_enu.geoms), 1e-3)))
 
 
 def validate_wgs84(polygons: list[Polygon], label: str) -> MultiPolygon:
@@ -109,10 +124,12 @@ def validate_wgs84(polygons: list[Polygon], label: str) -> MultiPolygon:
     if not polygons or all(p.is_empty for p in polygons):
         raise GeometryError(f"{label}: no polygon found; the file must hold at least one slick polygon")
     coords = np.concatenate([shapely.get_coordinates(p) for p in polygons])
+    _check_vertex_budget(len(coords), label)
     _check_coordinates(coords, label)
     for polygon in polygons:
         for ring in (polygon.exterior, *polygon.interiors):
             _check_ring(np.asarray(ring.coords), label)
+            _check_not_across_antimeridian(np.asarray(ring.coords), label)
     geom = _repair(MultiPolygon([p for p in polygons if not p.is_empty]), label)
     _check_area(geodesic_area_m2(geom), label)
     return geom
@@ -131,6 +148,20 @@ def _check_coordinates(coords: np.ndarray, label: str) -> None:
         raise GeometryError(
             f"{label}: coordinates out of range (lon {lon.min():.6g}..{lon.max():.6g}, lat {lat.min():.6g}..{lat.max():.6g}); "
             "give WGS84 lon/lat degrees, or a shapefile with its .prj")
+
+
+def _check_vertex_budget(count: int, label: str) -> None:
+    if count > MAX_VERTICES:
+        raise GeometryError(f"{label}: the outline has {count:,} vertices, more than the {MAX_VERTICES:,} allowed; "
+                            "simplify it first (e.g. to 1 m tolerance in QGIS: Vector > Geometry > Simplify)")
+
+
+def _check_not_across_antimeridian(ring: np.ndarray, label: str) -> None:
+    """A ring whose consecutive vertices jump by more than 180 degrees of longitude crosses the antimeridian
+    unsplit: read as written it would go the long way round the globe."""
+    if len(ring) > 1 and np.any(np.abs(np.diff(ring[:, 0])) > 180.0):
+        raise GeometryError(f"{label}: a ring crosses the antimeridian (180 degrees longitude) without being split "
+                            "there; split it into a MultiPolygon at 180 degrees, as RFC 7946 section 3.1.9 asks")
 
 
 def _repair(geom: MultiPolygon, label: str) -> MultiPolygon:
@@ -201,10 +232,27 @@ def _read_zip(data: bytes, filename: str) -> list[Polygon]:
         kml = [n for n in names if n.lower().endswith(".kml")]
         shp = [n for n in names if n.lower().endswith(".shp")]
         if kml:
-            return _read_kml(archive.read(kml[0]), f"{filename}:{kml[0]}")
+            return _read_kml(_member(archive, kml[0], filename), f"{filename}:{kml[0]}")
         if shp:
             return _read_zipped_shapefile(archive, shp[0], names, filename)
     raise SpillFormatError(f"{filename} holds neither a .kml nor a .shp; zip the slick's shapefile parts or KML")
+
+
+def _member(archive: zipfile.ZipFile, name: str, filename: str) -> bytes:
+    """One archive member, inflated to at most :data:`MAX_MEMBER_BYTES` (its stated size is not trusted)."""
+    limit = MAX_MEMBER_BYTES
+    refusal = (f"{filename}: {name} inflates to more than {limit // (1024 * 1024)} MiB; a slick outline is far "
+               "smaller: check the file, or simplify the outline and export it again")
+    if archive.getinfo(name).file_size > limit:
+        raise SpillFormatError(refusal)
+    try:
+        with archive.open(name) as member:
+            data = member.read(limit + 1)
+    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError, RuntimeError) as exc:
+        raise SpillFormatError(f"{filename}: cannot read {name} from the archive ({exc}); re-export it") from exc
+    if len(data) > limit:
+        raise SpillFormatError(refusal)
+    return data
 
 
 def _looks_like_xml(data: bytes) -> bool:
@@ -215,9 +263,10 @@ def _looks_like_xml(data: bytes) -> bool:
 
 
 def _read_geojson(data: bytes, filename: str) -> tuple[list[Polygon], str]:
+    check_json_depth(data, filename, MAX_JSON_DEPTH, SpillFormatError)
     try:
         obj = json.loads(data)
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise SpillFormatError(f"{filename} is not valid JSON ({exc}); export the slick as GeoJSON") from exc
     if not isinstance(obj, dict) or "type" not in obj:
         raise SpillFormatError(f"{filename} is JSON but not GeoJSON (no 'type'); export the slick as GeoJSON")
@@ -231,7 +280,9 @@ def _read_geojson(data: bytes, filename: str) -> tuple[list[Polygon], str]:
 
 def _geojson_crs_to_lonlat(polygons: list[Polygon], obj: dict[str, Any], filename: str) -> list[Polygon]:
     """Honour a legacy (GeoJSON 2008) ``"crs"`` member such as ``EPSG:3857``; RFC 7946 files have none (WGS84)."""
-    crs_name = ((obj.get("crs") or {}).get("properties") or {}).get("name")
+    crs = obj.get("crs")
+    properties = crs.get("properties") if isinstance(crs, dict) else None
+    crs_name = properties.get("name") if isinstance(properties, dict) else None
     if not crs_name or "CRS84" in str(crs_name).upper():
         return polygons
     crs = _crs(_normalise_srs(str(crs_name)), filename)
@@ -244,22 +295,43 @@ def _geojson_crs_to_lonlat(polygons: list[Polygon], obj: dict[str, Any], filenam
 
 
 def _geojson_geometries(obj: dict[str, Any], filename: str) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
+    if not isinstance(obj, dict):
+        raise SpillFormatError(f"{filename}: a GeoJSON member is {type(obj).__name__}, not an object with a 'type'; "
+                               "export the slick as GeoJSON")
     kind = obj.get("type")
     if kind == "FeatureCollection":
-        for feature in obj.get("features") or []:
+        for feature in _members(obj, "features", filename):
             yield from _geojson_geometries(feature, filename)
     elif kind == "Feature":
         if obj.get("geometry"):
-            yield obj["geometry"], obj.get("properties") or {}
+            properties = obj.get("properties")
+            yield _as_object(obj["geometry"], "a Feature's geometry", filename), \
+                properties if isinstance(properties, dict) else {}
     elif kind == "GeometryCollection":
-        for geometry in obj.get("geometries") or []:
-            yield geometry, {}
+        for geometry in _members(obj, "geometries", filename):
+            yield _as_object(geometry, "a GeometryCollection member", filename), {}
     else:
         yield obj, {}
 
 
+def _members(obj: dict[str, Any], key: str, filename: str) -> list[Any]:
+    value = obj.get(key) or []
+    if not isinstance(value, list):
+        raise SpillFormatError(f"{filename}: {obj.get('type')} '{key}' must be an array, not {type(value).__name__}")
+    return value
+
+
+def _as_object(value: Any, what: str, filename: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise SpillFormatError(f"{filename}: {what} must be a GeoJSON object, not {type(value).__name__}")
+    return value
+
+
 def _geojson_polygons(geometry: dict[str, Any], filename: str) -> list[Polygon]:
     kind = geometry.get("type")
+    if kind in ("Polygon", "MultiPolygon") and not isinstance(geometry.get("coordinates"), list):
+        raise GeometryError(f"{filename}: a {kind} without a 'coordinates' array; give "
+                            "[[[lon, lat], ...]] rings (RFC 7946 section 3.1.6)")
     if kind not in ("Polygon", "MultiPolygon"):
         if kind in ("Point", "MultiPoint", "LineString", "MultiLineString"):
             return []
@@ -268,7 +340,8 @@ def _geojson_polygons(geometry: dict[str, Any], filename: str) -> list[Polygon]:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # NaN vertices: refused just after, in one line
             geom = shape(geometry)
-    except (ValueError, TypeError, IndexError, AttributeError, shapely.errors.GEOSException) as exc:
+    except (ValueError, TypeError, IndexError, AttributeError, KeyError, RecursionError,
+            shapely.errors.GEOSException) as exc:
         raise GeometryError(f"{filename}: malformed {kind} coordinates ({exc}); each ring needs >= 4 [lon, lat] positions") from exc
     return list(getattr(geom, "geoms", [geom]))
 
@@ -345,7 +418,7 @@ def _read_zipped_shapefile(archive: zipfile.ZipFile, shp_name: str, names: list[
 
     def part(ext: str) -> io.BytesIO | None:
         match = [n for n in names if n.lower() == (stem + ext).lower()]
-        return io.BytesIO(archive.read(match[0])) if match else None
+        return io.BytesIO(_member(archive, match[0], filename)) if match else None
 
     prj = part(".prj")
     try:
