@@ -37,8 +37,12 @@ from groundstation.sim.transport import MavlinkEndpoint
 RETRY_TIMEOUT_S = 0.25
 PROTOCOL_TIMEOUT_S = 5.0
 
-#: Items PX4 can store per mission type (dataman sizes).
-MAX_ITEMS = {mav.MAV_MISSION_TYPE_MISSION: 2000, mav.MAV_MISSION_TYPE_FENCE: 64, mav.MAV_MISSION_TYPE_RALLY: 8}
+#: Items PX4 SITL can store per mission type (its dataman file; measured: 10,001 is NO_SPACE).
+MAX_ITEMS = {mav.MAV_MISSION_TYPE_MISSION: 10000, mav.MAV_MISSION_TYPE_FENCE: 64, mav.MAV_MISSION_TYPE_RALLY: 8}
+#: Wall seconds per item PX4's navigator takes to check a new mission; until then Mission mode is
+#: "currently not available" to an armed vehicle (a 5,000-item mission: half a second).
+CHECK_S_PER_ITEM = 1e-4
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
 GLOBAL_ABS = (mav.MAV_FRAME_GLOBAL, mav.MAV_FRAME_GLOBAL_INT)
 GLOBAL_REL = (mav.MAV_FRAME_GLOBAL_RELATIVE_ALT, mav.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT)
@@ -53,10 +57,11 @@ GLOBAL_COMMANDS = frozenset({
     mav.MAV_CMD_NAV_FENCE_RETURN_POINT, mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
     mav.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION, mav.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
     mav.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, mav.MAV_CMD_NAV_RALLY_POINT,
-    mav.MAV_CMD_COMPONENT_ARM_DISARM, mav.MAV_CMD_DO_AUTOTUNE_ENABLE,
+    mav.MAV_CMD_DO_AUTOTUNE_ENABLE,
 })
 
-#: Commands PX4 accepts in frame MISSION (2). DO_SET_SERVO is not among them in PX4 v1.16.
+#: Commands PX4 accepts in frame MISSION (2). DO_SET_SERVO and COMPONENT_ARM_DISARM are not among
+#: them in PX4 v1.16 (measured: MAV_MISSION_UNSUPPORTED).
 MISSION_FRAME_COMMANDS = frozenset({
     mav.MAV_CMD_DO_JUMP, mav.MAV_CMD_NAV_ROI, mav.MAV_CMD_DO_SET_ROI, mav.MAV_CMD_DO_WINCH,
     mav.MAV_CMD_DO_GRIPPER, mav.MAV_CMD_DO_CHANGE_SPEED, mav.MAV_CMD_DO_SET_HOME,
@@ -70,7 +75,7 @@ MISSION_FRAME_COMMANDS = frozenset({
     mav.MAV_CMD_SET_CAMERA_SOURCE, mav.MAV_CMD_DO_VTOL_TRANSITION, mav.MAV_CMD_NAV_DELAY,
     mav.MAV_CMD_NAV_RETURN_TO_LAUNCH, mav.MAV_CMD_DO_SET_ROI_WPNEXT_OFFSET,
     mav.MAV_CMD_DO_SET_ROI_NONE, mav.MAV_CMD_CONDITION_DELAY, mav.MAV_CMD_CONDITION_DISTANCE,
-    mav.MAV_CMD_DO_SET_ACTUATOR, mav.MAV_CMD_DO_AUTOTUNE_ENABLE, mav.MAV_CMD_COMPONENT_ARM_DISARM,
+    mav.MAV_CMD_DO_SET_ACTUATOR, mav.MAV_CMD_DO_AUTOTUNE_ENABLE,
 })
 
 #: Geofence / rally commands refused inside a MISSION-type upload (MAV_MISSION_ERROR).
@@ -172,6 +177,13 @@ def _parse_mission_frame(msg: Any) -> StoredItem | int:
                       msg.param3, msg.param4, float(msg.x), float(msg.y), float(msg.z))
 
 
+def _int32(value: float) -> int:
+    """A float as MISSION_ITEM_INT's int32 x / y, as PX4's C cast gives it on x86: NaN -> INT32_MIN."""
+    if not (math.isfinite(value) and INT32_MIN <= round(value) <= INT32_MAX):
+        return INT32_MIN
+    return int(round(value))
+
+
 def items_crc(items: list[StoredItem]) -> int:
     crc = 0
     for it in items:
@@ -211,7 +223,7 @@ class Px4MissionManager:
 
     def __init__(self, endpoint: MavlinkEndpoint, statustext: StatusText,
                  faults: MissionFaults | None = None,
-                 on_replaced: Callable[[int], None] | None = None,
+                 on_replaced: Callable[[int, bool], None] | None = None,
                  on_set_current: Callable[[int], None] | None = None) -> None:
         self.endpoint = endpoint
         self.faults = faults or MissionFaults()
@@ -224,7 +236,8 @@ class Px4MissionManager:
         self.protocol_timeout_s = PROTOCOL_TIMEOUT_S
         self._tx = _Transfer()
         self._statustext = statustext
-        self._on_replaced = on_replaced or (lambda seq: None)
+        self._on_replaced = on_replaced or (lambda seq, changed: None)
+        self._checked_at = 0.0
         self._on_set_current = on_set_current or (lambda seq: None)
 
     # -- public view -------------------------------------------------------------------
@@ -238,6 +251,10 @@ class Px4MissionManager:
 
     def set_current(self, seq: int) -> None:
         self.current_seq = seq
+
+    def checked(self) -> bool:
+        """PX4's navigator has checked the mission stored last (a moment after a large upload)."""
+        return time.monotonic() >= self._checked_at
 
     # -- plumbing -----------------------------------------------------------------------
     @property
@@ -382,16 +399,27 @@ class Px4MissionManager:
         tx = self._tx
         assert tx.items is not None
         self._idle()
-        self._replace(tx.mission_type, tx.items, max(tx.current_seq, 0))
+        self._replace(tx.mission_type, tx.items, self._current_after_upload(tx.items, tx.current_seq))
         self._ack(tx.partner, mav.MAV_MISSION_ACCEPTED)
 
+    def _current_after_upload(self, items: list[StoredItem], flagged: int) -> int:
+        """PX4 v1.16: the same mission again keeps the current item; a new one starts at the item flagged
+        current, or (none flagged) keeps the current index, within the new mission."""
+        if items_crc(items) == self.crc[mav.MAV_MISSION_TYPE_MISSION] and len(items) == len(self.mission):
+            return self.current_seq
+        if flagged >= 0:
+            return flagged
+        return min(max(self.current_seq, 0), len(items) - 1)
+
     def _replace(self, mission_type: int, items: list[StoredItem], current: int) -> None:
+        changed = items_crc(items) != self.crc[mission_type] or len(items) != len(self.stored[mission_type])
         self.stored[mission_type] = list(items)
         self.crc[mission_type] = items_crc(items)
         if mission_type == mav.MAV_MISSION_TYPE_MISSION:
-            self.current_seq = current
+            self.current_seq = max(current, 0)
             self.uploads_accepted += 1
-            self._on_replaced(current)
+            self._checked_at = time.monotonic() + CHECK_S_PER_ITEM * len(items)
+            self._on_replaced(self.current_seq, changed)
 
     def _on_ack(self, msg: Any) -> None:
         tx = self._tx
@@ -456,7 +484,7 @@ class Px4MissionManager:
         x, y = item.x, item.y
         if self.int_mode:
             scale = 1e7 if item.is_global else 1.0
-            x, y = int(round(x * scale)), int(round(y * scale))
+            x, y = _int32(x * scale), _int32(y * scale)
             encode = self._mav.mission_item_int_encode
         else:
             encode = self._mav.mission_item_encode

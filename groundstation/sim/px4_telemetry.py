@@ -1,9 +1,17 @@
-"""What the mock PX4 streams: the telemetry messages, their wall-clock rates, and on-request messages.
+"""What the mock PX4 streams: the telemetry messages, their rates, and on-request messages.
 
-Default rates are roughly those of PX4's UDP instance for APIs; a client changes them with
-``MAV_CMD_SET_MESSAGE_INTERVAL`` (511) and asks one message with ``MAV_CMD_REQUEST_MESSAGE``
-(512). Positions come from the vehicle's flight model in the world's ENU frame; times
-(``time_boot_ms``, ``time_usec``) are simulated time, so they match the camera stream's poses.
+Rates are PX4 v1.16's on its API link (MAVLink mode ``onboard``, what MAVSDK uses), in *simulated*
+seconds, as PX4 SITL runs them in lockstep: measured on real PX4 SITL at ``--speed 4`` (see
+docs/vehicles.md) - ATTITUDE 100 Hz, ATTITUDE_QUATERNION / GLOBAL_POSITION_INT / HIGHRES_IMU 50 Hz,
+LOCAL_POSITION_NED / ODOMETRY 30 Hz, VFR_HUD / ALTITUDE 10 Hz, GPS_RAW_INT 8 Hz, SYS_STATUS /
+EXTENDED_SYS_STATE 5 Hz, MISSION_CURRENT 1 Hz, BATTERY_STATUS / HOME_POSITION 0.5 Hz. At clock
+speed 4 that is about 1,400 messages per wall second, as dense as PX4's ~1,500. Each stream is capped
+at ``max_stream_hz`` wall messages per second (:class:`~groundstation.sim.px4.Px4Config`), so a mock
+run at speed 20 or 50 does not spend its CPU on telemetry. A client changes a rate with
+``MAV_CMD_SET_MESSAGE_INTERVAL`` (511, simulated microseconds, as PX4 in lockstep) and asks one
+message with ``MAV_CMD_REQUEST_MESSAGE`` (512). Positions come from the vehicle's flight model in the
+world's ENU frame; times (``time_boot_ms``, ``time_usec``) are simulated time, so they match the
+camera stream's poses.
 """
 
 from __future__ import annotations
@@ -36,15 +44,21 @@ SENSORS = (mav.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav.MAV_SYS_STATUS_SENSOR_3D_ACCE
 CELLS = 6                  # STORK I: 6S LiPo
 CAPACITY_MAH = 16000.0
 
-#: Wall-clock default streams (seconds between messages); <= 0 = off.
+#: PX4 v1.16's default streams on its API link, simulated seconds between messages; <= 0 = off.
 DEFAULT_INTERVALS_S = {
-    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.1, mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.1,
-    mav.MAVLINK_MSG_ID_ATTITUDE: 0.1, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.1,
-    mav.MAVLINK_MSG_ID_SYS_STATUS: 1.0, mav.MAVLINK_MSG_ID_BATTERY_STATUS: 1.0,
-    mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0, mav.MAVLINK_MSG_ID_GPS_RAW_INT: 0.5,
-    mav.MAVLINK_MSG_ID_VFR_HUD: 0.25, mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
-    mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
+    mav.MAVLINK_MSG_ID_ATTITUDE: 0.01, mav.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 0.02,
+    mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 0.02, mav.MAVLINK_MSG_ID_HIGHRES_IMU: 0.02,
+    mav.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 1 / 30, mav.MAVLINK_MSG_ID_ODOMETRY: 1 / 30,
+    mav.MAVLINK_MSG_ID_VFR_HUD: 0.1, mav.MAVLINK_MSG_ID_ALTITUDE: 0.1, mav.MAVLINK_MSG_ID_GPS_RAW_INT: 0.125,
+    mav.MAVLINK_MSG_ID_SYS_STATUS: 0.2, mav.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.2,
+    mav.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0, mav.MAVLINK_MSG_ID_MISSION_ITEM_REACHED: 1.0,
+    mav.MAVLINK_MSG_ID_BATTERY_STATUS: 2.0, mav.MAVLINK_MSG_ID_HOME_POSITION: 2.0,
 }
+#: Each stream's wall-clock cap (messages per wall second), unless the vehicle's config says otherwise.
+MAX_STREAM_HZ = 200.0
+#: A stream late by more than this starts afresh; a late one sends at most BURST messages per loop.
+CATCH_UP_S = 0.25
+BURST = 4
 
 
 def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
@@ -59,9 +73,11 @@ def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, f
 class Px4Telemetry:
     """The telemetry streams of one mock PX4."""
 
-    def __init__(self, vehicle: MockPX4) -> None:
+    def __init__(self, vehicle: MockPX4, max_stream_hz: float = MAX_STREAM_HZ) -> None:
         self.v = vehicle
+        self.max_stream_hz = max_stream_hz
         self.intervals: dict[int, float] = dict(DEFAULT_INTERVALS_S)
+        self._asked: set[int] = set()  # streams whose rate a client set: not capped
         self._next_due: dict[int, float] = {}
         self._builders: dict[int, Callable[[], Any]] = {
             mav.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: self._global_position_int,
@@ -76,6 +92,10 @@ class Px4Telemetry:
             mav.MAVLINK_MSG_ID_MISSION_CURRENT: self._mission_current,
             mav.MAVLINK_MSG_ID_HOME_POSITION: self._home_position,
             mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION: self._autopilot_version,
+            mav.MAVLINK_MSG_ID_HIGHRES_IMU: self._highres_imu,
+            mav.MAVLINK_MSG_ID_ODOMETRY: self._odometry,
+            mav.MAVLINK_MSG_ID_ALTITUDE: self._altitude,
+            mav.MAVLINK_MSG_ID_MISSION_ITEM_REACHED: self._mission_item_reached,
         }
 
     # -- scheduling -----------------------------------------------------------------------
@@ -83,24 +103,45 @@ class Px4Telemetry:
         return msg_id in self._builders
 
     def set_interval(self, msg_id: int, interval_us: float) -> None:
-        """SET_MESSAGE_INTERVAL semantics: 0 = default rate, < 0 = off, else microseconds."""
+        """SET_MESSAGE_INTERVAL semantics: 0 = default rate, < 0 = off, else simulated microseconds."""
         if interval_us == 0:
             self.intervals[msg_id] = DEFAULT_INTERVALS_S.get(msg_id, 0.0)
+            self._asked.discard(msg_id)
         else:
             self.intervals[msg_id] = -1.0 if interval_us < 0 else max(interval_us / 1e6, 0.001)
+            self._asked.add(msg_id)
         self._next_due.pop(msg_id, None)
 
     def next_due(self) -> float:
+        """The wall time (``time.monotonic``) the next message is due."""
         return min(self._next_due.values(), default=math.inf)
 
+    def wall_interval_s(self, msg_id: int) -> float:
+        """Wall seconds between two messages of a stream: its simulated interval at the clock's speed, a
+        default stream capped at ``max_stream_hz`` (a rate a client asked for is kept, up to 1 kHz)."""
+        interval = self.intervals.get(msg_id, 0.0)
+        if interval <= 0:
+            return -1.0
+        cap_hz = 1000.0 if msg_id in self._asked else self.max_stream_hz
+        return max(interval / self.v.world.clock.speed, 1.0 / cap_hz)
+
     def send_due(self, now: float) -> None:
-        for msg_id, interval in self.intervals.items():
+        """Send every stream message due at wall time ``now``."""
+        for msg_id in self.intervals:
+            interval = self.wall_interval_s(msg_id)
             if interval <= 0:
                 continue
             due = self._next_due.get(msg_id, 0.0)
-            if now >= due:
-                self._next_due[msg_id] = now + interval if now - due > interval else due + interval
+            if now < due:
+                continue
+            if now - due > CATCH_UP_S:  # far behind (a busy machine): start afresh
+                due = now
+            for _ in range(BURST):  # a late loop catches up with a few messages at once, as a busy PX4 does
                 self.send(msg_id)
+                due += interval
+                if due > now:
+                    break
+            self._next_due[msg_id] = max(due, now - CATCH_UP_S)
 
     def send(self, msg_id: int) -> None:
         """Send one message of this id now (nothing when there is none to send, e.g. no GPS)."""
@@ -195,10 +236,37 @@ class Px4Telemetry:
                                         int(s.heading_deg) % 360, throttle, self.v.home_amsl_m + s.up, s.vu)
 
     def _mission_current(self) -> Any:
-        count = len(self.v.mission.mission)
-        in_mission = 1 if self.v.mode.name == "AUTO_MISSION" else 2
-        return self._mav.mission_current_encode(self.v.mission.current_seq, count if count else 65535,
-                                                int(self.v.mission_state()), in_mission)
+        """As PX4 v1.16 sends it: seq and total (0 without a mission); mission_state and mission_mode 0."""
+        return self._mav.mission_current_encode(self.v.mission.current_seq, len(self.v.mission.mission), 0, 0)
+
+    def _mission_item_reached(self) -> Any:
+        """PX4 repeats the last reached item while it flies (a DO item's seq when DO items followed the waypoint)."""
+        seq = self.v.run.last_reached
+        if seq is None or not self.v.armed:
+            return None
+        return self._mav.mission_item_reached_encode(seq)
+
+    def _highres_imu(self) -> Any:
+        s = self.v.model.state
+        return self._mav.highres_imu_encode(
+            int(self.v.world.clock.now() * 1e6), s.pitch_rad * 9.81, -s.roll_rad * 9.81, -9.81, 0.0, 0.0, 0.0,
+            0.2, 0.0, 0.4, 1013.25 - (self.v.home_amsl_m + s.up) / 8.3, 0.0, self.v.home_amsl_m + s.up, 25.0,
+            0x1FFF, 0)
+
+    def _odometry(self) -> Any:
+        s = self.v.model.state
+        he, hn = self.v.home_enu
+        q = euler_to_quaternion(s.roll_rad, s.pitch_rad, self._yaw_rad())
+        return self._mav.odometry_encode(
+            int(self.v.world.clock.now() * 1e6), mav.MAV_FRAME_LOCAL_NED, mav.MAV_FRAME_BODY_FRD,
+            s.north - hn, s.east - he, -s.up, list(q), s.vn, s.ve, -s.vu, 0.0, 0.0, 0.0,
+            [math.nan] * 21, [math.nan] * 21, 0, mav.MAV_ESTIMATOR_TYPE_NAIVE, 0)
+
+    def _altitude(self) -> Any:
+        s = self.v.model.state
+        amsl = self.v.home_amsl_m + s.up
+        return self._mav.altitude_encode(int(self.v.world.clock.now() * 1e6), amsl, amsl, -s.up, s.up, s.up,
+                                         math.nan)
 
     def _home_position(self) -> Any:
         h = self.v.config.home

@@ -48,7 +48,9 @@ class Gcs(GcsBase):
 @pytest.fixture
 async def px4_gcs() -> AsyncIterator[tuple[MockPX4, Gcs]]:
     gcs_ep = await MavlinkEndpoint(system_id=255, component_id=190).open()
-    mock = await MockPX4(World(clock=SimClock(20.0)), Px4Config(target=gcs_ep.local_address)).start()
+    # PX4's real telemetry rate (~2,000 messages/s at speed 20) would bury this in-process pymavlink GCS,
+    # which shares the test's event loop with the mock; these protocol tests take 20 per stream.
+    mock = await MockPX4(World(clock=SimClock(20.0)), Px4Config(target=gcs_ep.local_address, max_stream_hz=20.0)).start()
     gcs = Gcs(gcs_ep)
     await gcs.expect("HEARTBEAT")
     gcs.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)  # the mock learns our port
@@ -117,7 +119,7 @@ async def test_invalid_item_rejects_the_whole_upload_and_keeps_the_old_mission(
 
 async def test_too_many_items_is_no_space(px4_gcs: tuple[MockPX4, Gcs]) -> None:
     mock, gcs = px4_gcs
-    gcs.mav.mission_count_send(1, 1, 2001, 0)
+    gcs.mav.mission_count_send(1, 1, 10001, 0)  # PX4 v1.16 SITL keeps 10,000
     assert (await gcs.expect("MISSION_ACK")).type == mav.MAV_MISSION_NO_SPACE
     mock.faults.mission.reject_result = mav.MAV_MISSION_DENIED
     gcs.mav.mission_count_send(1, 1, 3, 0)
