@@ -18,6 +18,7 @@ from concurrent.futures import Executor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
+import shapely
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse
@@ -33,7 +34,9 @@ from groundstation.service.events import EventBus
 from groundstation.service.fleet import Fleet, LinkFactory
 from groundstation.service.history import History
 from groundstation.service.plans import PlanService
-from groundstation.service.security import BodyLimit, TokenCheck, error_body, load_or_create_token
+from groundstation.service.security import (
+    AuthGate, BodyLimit, HostCheck, JsonGuard, TokenCheck, Tokens, allowed_hosts, error_body, load_or_create_token,
+)
 from groundstation.service.spills import SpillService
 from groundstation.service.store import Store
 
@@ -83,7 +86,7 @@ def build_services(config: ServiceConfig, link_factory: LinkFactory | None = Non
     return Services(config=config, store=store, bus=bus, executor=executor, fleet=fleet, spills=spills,
                     detections=Detections(spills, bus),
                     plans=PlanService(store, bus, executor, fleet, config.safety),
-                    history=History(store), camera=CameraFeed(), token=token, token_created=created, env=env)
+                    history=History(store), camera=CameraFeed(configured=bool(config.camera.url)), token=token, token_created=created, env=env)
 
 
 # ------------------------------------------------------------------ errors -> JSON
@@ -106,7 +109,7 @@ _STATUS: tuple[tuple[type[Exception], int, str], ...] = (
 
 _HTTP_CODES = {400: "bad_request", 401: "unauthorized", 403: "forbidden", 404: "not_found",
                405: "method_not_allowed", 409: "conflict", 413: "too_large", 415: "unsupported_media_type",
-               422: "invalid_input"}
+               422: "invalid_input", 499: "client_gone", 503: "unavailable"}
 
 
 def status_of(exc: Exception) -> tuple[int, str]:
@@ -148,6 +151,13 @@ def install_error_handlers(app: FastAPI) -> None:
             message = "there is no such resource; see /docs for the API"
         return JSONResponse(error_body(code, message), status_code=exc.status_code, headers=exc.headers)
 
+    @app.exception_handler(shapely.errors.GEOSException)
+    async def _geometry(_: Request, exc: Exception) -> JSONResponse:
+        # the geometry library refused an input the checks let through: the input's fault, said so
+        log.warning("GEOS refused a geometry: %s", exc)
+        return JSONResponse(error_body("cannot_plan", f"the geometry library could not work on this input ({exc}); "
+                                                      "check the outline and the distances given"), status_code=422)
+
     @app.exception_handler(Exception)
     async def _bug(_: Request, exc: Exception) -> JSONResponse:
         log.exception("unhandled error")
@@ -176,14 +186,52 @@ def create_app(services: Services) -> FastAPI:
 
     app = FastAPI(title="groundstation", version=VERSION, lifespan=lifespan,
                   description="Ground station for oil-spill response: spills, plans, vehicles, missions, camera.")
+    config = services.config
+    tokens = Tokens(services.token, config.tokens)
     app.state.services = services
-    app.state.auth = TokenCheck(services.token)
+    app.state.tokens = tokens
+    app.state.auth = TokenCheck(tokens)
     install_error_handlers(app)
     for router in ROUTERS:
         app.include_router(router, prefix="/api")
-    app.add_middleware(BodyLimit, max_bytes=services.config.max_body_bytes)
+    app.openapi = lambda: _openapi_with_errors(app)  # type: ignore[method-assign]
+    # outermost last: Host first, then the token (before any body is read), then the body limits
+    app.add_middleware(JsonGuard, max_bytes=config.max_json_bytes)
+    app.add_middleware(BodyLimit, max_bytes=config.max_body_bytes)
+    app.add_middleware(AuthGate, tokens=tokens)
+    app.add_middleware(HostCheck, allowed=allowed_hosts(config.host, config.allowed_hosts))
     _mount_web(app, services)
     return app
+
+
+#: Error answers every operation may give; the secured ones (token, body, vehicle) add theirs.
+_ANY_ERRORS = {"400": "invalid input, or a Host header this service does not answer to",
+               "404": "a record the request names does not exist", "409": "not allowed in the current state",
+               "422": "the request does not match its schema, or no plan can be made",
+               "500": "a defect of the service (reported in its log)", "503": "not available (no camera ...)"}
+_SECURED_ERRORS = {"401": "no bearer token", "403": "a wrong token", "413": "the body is larger than the limit",
+                   "502": "the vehicle refused or its link failed", "504": "the vehicle did not answer in time"}
+
+
+def _openapi_with_errors(app: FastAPI) -> dict[str, Any]:
+    """The generated schema, with the error answers (one ``ErrorBody`` shape) declared on every operation."""
+    if app.openapi_schema:
+        return app.openapi_schema
+    from fastapi.openapi.utils import get_openapi
+
+    from groundstation.service.routers.deps import ErrorBody
+
+    schema = get_openapi(title=app.title, version=app.version, description=app.description, routes=app.routes)
+    schema.setdefault("components", {}).setdefault("schemas", {})["ErrorBody"] = ErrorBody.model_json_schema()
+    ref = {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}}
+    for ops in schema.get("paths", {}).values():
+        for op in ops.values():
+            errors = {**_ANY_ERRORS, **(_SECURED_ERRORS if op.get("security") else {})}
+            responses = op.setdefault("responses", {})
+            for status, description in errors.items():
+                responses.setdefault(status, {"description": description, **ref})
+    app.openapi_schema = schema
+    return schema
 
 
 def _mount_web(app: FastAPI, services: Services) -> None:

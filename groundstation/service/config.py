@@ -8,6 +8,10 @@ Example ``groundstation.toml``::
     host = "127.0.0.1"
     port = 8080
     data_dir = "~/.local/share/groundstation"
+    allowed_hosts = ["gcs.local"]   # Host names answered besides the bind address and localhost ("*": any)
+
+    [tokens]                        # named operator tokens (the audit log names who sent each command)
+    alice = "a-long-random-token-for-alice"
 
     [safety]
     max_altitude_m = 120
@@ -39,6 +43,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -114,6 +119,10 @@ class ServiceConfig:
     data_dir: Path = Path("~/.local/share/groundstation")
     token: str | None = None
     token_file: Path | None = None
+    #: Named tokens (name, token): each operator's commands are logged under the token's name.
+    tokens: tuple[tuple[str, str], ...] = ()
+    #: Host header names answered besides the bind address and localhost; "*" answers any (not advised).
+    allowed_hosts: tuple[str, ...] = ()
     max_body_bytes: int = 20 * 1024 * 1024
     max_json_bytes: int = 1024 * 1024
     origin_lat_deg: float = LEIXOES_LAT
@@ -173,6 +182,11 @@ def config_from_mapping(values: Mapping[str, Any]) -> ServiceConfig:
     if isinstance(drift, Mapping):
         drift = {k: _pair(f"drift.{k}", v) if k in ("current_mps", "wind_mps") else v for k, v in drift.items()}
     kw["drift"] = _sub(DriftConfig, drift)
+    kw["tokens"] = _tokens(kw.get("tokens", ()))
+    hosts = kw.get("allowed_hosts", ())
+    if isinstance(hosts, str) or not all(isinstance(h, str) for h in hosts):
+        raise InputError(f"allowed_hosts must be a list of host names, e.g. [\"gcs.local\"], not {hosts!r}")
+    kw["allowed_hosts"] = tuple(hosts)
     for key in ("data_dir", "token_file", "static_dir"):
         if kw.get(key) is not None:
             kw[key] = Path(kw[key]).expanduser()
@@ -222,6 +236,30 @@ def _pair(name: str, value: Any) -> tuple[float, ...]:
         return tuple(float(x) for x in value)
     except (TypeError, ValueError):
         raise InputError(f"{name} must be two numbers [east, north] in m/s, not {value!r}") from None
+
+
+MIN_TOKEN_CHARS = 16
+_TOKEN_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_.\-]{0,63}$")
+
+
+def _tokens(value: Any) -> tuple[tuple[str, str], ...]:
+    """``{name: token}`` (or pairs) -> checked pairs: plain names, tokens of 16+ characters, no repeats."""
+    pairs = list(value.items()) if isinstance(value, Mapping) else list(value)
+    out: list[tuple[str, str]] = []
+    for pair in pairs:
+        if not (isinstance(pair, (tuple, list)) and len(pair) == 2 and all(isinstance(x, str) for x in pair)):
+            raise InputError(f"tokens must be a table of name = \"token\" lines, not {pair!r}")
+        name, token = pair
+        if not _TOKEN_NAME.match(name):
+            raise InputError(f"token name {name!r} is not allowed: start with a letter; letters, digits, '_.-'")
+        if len(token) < MIN_TOKEN_CHARS:
+            raise InputError(f"the token of {name!r} is shorter than {MIN_TOKEN_CHARS} characters; use a long "
+                             "random one (e.g. python -c 'import secrets; print(secrets.token_urlsafe(32))')")
+        out.append((name, token))
+    names, tokens = [n for n, _ in out], [t for _, t in out]
+    if len(set(names)) != len(names) or len(set(tokens)) != len(tokens):
+        raise InputError("token names and tokens must each be unique")
+    return tuple(out)
 
 
 def _vehicle(value: Any) -> VehicleConfig:

@@ -1,12 +1,20 @@
-"""Bearer token, request body limits and safe file names.
+"""Bearer tokens, the Host allow-list, request body limits and safe file names.
 
 - :func:`load_or_create_token`: the token is generated on first start, written with mode 0600
   and reported as new once (the caller prints it); a configured token wins.
-- :class:`TokenCheck`: the FastAPI dependency for every mutating route (401 when missing,
-  403 when wrong) and the WebSocket's check.
-- :class:`BodyLimit`: pure ASGI middleware that refuses bodies above a limit with a JSON 413
-  before they are read into memory.
+- :class:`Tokens`: every token the service accepts and the operator each one names (the audit
+  log's ``who`` comes from the token, never from a request header).
+- :class:`AuthGate`: pure ASGI middleware that refuses a mutating ``/api`` request without a
+  valid token (401 / 403) before its body is read or validated.
+- :class:`TokenCheck`: the FastAPI dependency of every mutating route: the operator the gate
+  found (it checks again when a route is reached without the gate, as in unit tests).
+- :class:`HostCheck`: refuses requests whose ``Host`` header is not this service's (DNS
+  rebinding: a web page on another name must not read the API through the operator's browser).
+- :class:`BodyLimit` / :class:`JsonGuard`: refuse bodies above a limit (413) and JSON bodies above
+  ``max_json_bytes`` or nested too deep, before they reach a parser.
 - :func:`safe_filename`: refuses path traversal and odd characters in uploaded file names.
+
+Middleware order (outermost first): HostCheck, AuthGate, BodyLimit, JsonGuard, the app.
 """
 
 from __future__ import annotations
@@ -20,11 +28,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from collections.abc import Iterable, Mapping
+
 from fastapi import HTTPException, Request
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from groundstation.errors import InputError
+from groundstation.io.jsonfile import MAX_JSON_DEPTH, json_depth
 
 TOKEN_BYTES = 32
 
@@ -54,28 +64,149 @@ def token_matches(expected: str, given: str | None) -> bool:
 
 @dataclass(frozen=True)
 class Operator:
-    """Who made a request (for the command log)."""
+    """Who made a request (for the command log): the token's name at the client's address."""
 
     name: str
 
 
-class TokenCheck:
-    """``Depends(TokenCheck(token))``: 401 without a bearer token, 403 with a wrong one."""
+#: The name of the service's own token (generated or ``token =``) in the audit log.
+DEFAULT_OPERATOR = "operator"
+NO_TOKEN = "this action needs the service token: send 'Authorization: Bearer <token>'"
+WRONG_TOKEN = ("the token is wrong; use the one the service printed on first start "
+               "(or the token file in its data directory, or a named token of the configuration)")
 
-    def __init__(self, token: str) -> None:
-        self._token = token
-        self._bearer = HTTPBearer(auto_error=False)
+
+class Tokens:
+    """The tokens the service accepts, each naming its operator (``[tokens] alice = "..."``)."""
+
+    def __init__(self, main: str, named: Mapping[str, str] | Iterable[tuple[str, str]] = ()) -> None:
+        pairs = list(named.items()) if isinstance(named, Mapping) else list(named)
+        self._by_name: tuple[tuple[str, bytes], ...] = ((DEFAULT_OPERATOR, main.encode()),
+                                                        *((n, t.encode()) for n, t in pairs))
+
+    def name_of(self, given: str | None) -> str | None:
+        """The operator ``given`` names, or None for a wrong or missing token (every token compared, in constant time)."""
+        if not given:
+            return None
+        raw = str(given).encode()
+        found = None
+        for name, token in self._by_name:
+            if hmac.compare_digest(token, raw) and found is None:
+                found = name
+        return found
+
+
+def bearer_of(headers: Iterable[tuple[bytes, bytes]]) -> str | None:
+    """The credentials of an ``Authorization: Bearer`` header, or None."""
+    for key, value in headers:
+        if key.lower() == b"authorization":
+            scheme, _, credentials = value.decode("latin-1").strip().partition(" ")
+            if scheme.lower() == "bearer" and credentials.strip():
+                return credentials.strip()
+            return None
+    return None
+
+
+def _client(scope: Scope) -> str:
+    client = scope.get("client")
+    return str(client[0]) if client else "unknown"
+
+
+def authenticate(tokens: Tokens, scope: Scope) -> tuple[int, str] | Operator:
+    """The request's :class:`Operator`, or (status, message) of its refusal."""
+    given = bearer_of(scope.get("headers", ()))
+    if given is None:
+        return 401, NO_TOKEN
+    name = tokens.name_of(given)
+    if name is None:
+        return 403, WRONG_TOKEN
+    return Operator(name=f"{name}@{_client(scope)}")
+
+
+MUTATING = frozenset({"POST", "PUT", "PATCH", "DELETE"})
+
+
+class AuthGate:
+    """Refuse mutating ``/api`` requests without a valid token before anything reads their body."""
+
+    def __init__(self, app: ASGIApp, tokens: Tokens) -> None:
+        self.app = app
+        self.tokens = tokens
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and scope["method"] in MUTATING and scope["path"].startswith("/api/"):
+            who = authenticate(self.tokens, scope)
+            if not isinstance(who, Operator):
+                status, message = who
+                await _json_reply(send, status, "unauthorized" if status == 401 else "forbidden", message,
+                                  [(b"www-authenticate", b"Bearer")] if status == 401 else [])
+                return
+            scope.setdefault("state", {})["operator"] = who
+        await self.app(scope, receive, send)
+
+
+class TokenCheck:
+    """The route dependency: the operator :class:`AuthGate` found, else the same check here (401 / 403)."""
+
+    def __init__(self, tokens: Tokens) -> None:
+        self.tokens = tokens
 
     async def __call__(self, request: Request) -> Operator:
-        creds: HTTPAuthorizationCredentials | None = await self._bearer(request)
-        if creds is None:
-            raise HTTPException(401, "this action needs the service token: send 'Authorization: Bearer <token>'",
-                                headers={"WWW-Authenticate": "Bearer"})
-        if not token_matches(self._token, creds.credentials):
-            raise HTTPException(403, "the token is wrong; use the one the service printed on first start "
-                                     "(or the token file in its data directory)")
-        client = request.client.host if request.client else "unknown"
-        return Operator(name=request.headers.get("x-operator", "operator") + "@" + client)
+        found = request.scope.get("state", {}).get("operator")
+        if isinstance(found, Operator):
+            return found
+        who = authenticate(self.tokens, request.scope)
+        if isinstance(who, Operator):
+            return who
+        status, message = who
+        raise HTTPException(status, message, headers={"WWW-Authenticate": "Bearer"} if status == 401 else None)
+
+
+# ------------------------------------------------------------------ Host allow-list
+
+LOOPBACK_NAMES = ("localhost", "127.0.0.1", "::1")
+
+
+def allowed_hosts(bind_host: str, extra: Iterable[str] = ()) -> frozenset[str]:
+    """The Host names the service answers to: the bind address, localhost and ``extra`` ("*": any)."""
+    names = {bind_host.lower().strip("[]"), *LOOPBACK_NAMES, *(e.lower().strip("[]") for e in extra)}
+    if bind_host in ("0.0.0.0", "::"):
+        import socket
+
+        names |= {socket.gethostname().lower(), socket.getfqdn().lower()}
+    return frozenset(names)
+
+
+def host_of(value: str) -> str:
+    """The host part of a ``Host`` header: ``[::1]:8080`` -> ``::1``, ``Example.org:80`` -> ``example.org``."""
+    value = value.strip().lower()
+    if value.startswith("["):
+        return value[1:].partition("]")[0]
+    if value.count(":") == 1:
+        return value.partition(":")[0]
+    return value
+
+
+class HostCheck:
+    """400 (HTTP) or a refused handshake (WebSocket) for a ``Host`` the service does not answer to."""
+
+    def __init__(self, app: ASGIApp, allowed: frozenset[str]) -> None:
+        self.app = app
+        self.allowed = allowed
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] in ("http", "websocket") and "*" not in self.allowed:
+            raw = dict(scope.get("headers", ())).get(b"host", b"").decode("latin-1")
+            if host_of(raw) not in self.allowed:
+                message = (f"this service does not answer to Host {raw[:80]!r}: open it by its own address "
+                           f"({', '.join(sorted(self.allowed))}), or add the name to allowed_hosts in its "
+                           "configuration")
+                if scope["type"] == "websocket":
+                    await _refuse_handshake(scope, send, 400, error_body("bad_host", message))
+                else:
+                    await _json_reply(send, 400, "bad_host", message)
+                return
+        await self.app(scope, receive, send)
 
 
 _SAFE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9 ._()\-]{0,127}$")
@@ -144,10 +275,70 @@ class _TooLarge(HTTPException):
     """Raised from ``receive``; FastAPI passes HTTPExceptions from body reading through unchanged."""
 
 
-async def _json_reply(send: Send, status: int, code: str, message: str) -> None:
+async def _refuse_handshake(scope: Scope, send: Send, status: int, body: dict[str, Any]) -> None:
+    """Refuse a WebSocket handshake with an HTTP answer (or a plain close where the server cannot)."""
+    if "websocket.http.response" in scope.get("extensions", {}):
+        await send({"type": "websocket.http.response.start", "status": status,
+                    "headers": [(b"content-type", b"application/json")]})
+        await send({"type": "websocket.http.response.body", "body": json.dumps(body).encode()})
+    else:
+        await send({"type": "websocket.close", "code": 1008})
+
+
+class JsonGuard:
+    """JSON bodies (``Content-Type: ...json``): 413 above ``max_bytes``, 400 when nested deeper than
+    ``max_depth``; the body is then handed on as read (the app parses it once, safely)."""
+
+    def __init__(self, app: ASGIApp, max_bytes: int, max_depth: int = MAX_JSON_DEPTH) -> None:
+        self.app = app
+        self.max_bytes = max_bytes
+        self.max_depth = max_depth
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        kind = dict(scope.get("headers", ())).get(b"content-type", b"").lower()
+        if scope["type"] != "http" or b"json" not in kind:
+            await self.app(scope, receive, send)
+            return
+        chunks: list[bytes] = []
+        size = 0
+        while True:
+            message = await receive()
+            if message["type"] != "http.request":
+                break
+            chunks.append(message.get("body", b""))
+            size += len(chunks[-1])
+            if size > self.max_bytes:
+                await _json_reply(send, 413, "too_large",
+                                  f"the JSON body is larger than the limit of {self.max_bytes // 1024} KiB "
+                                  "(max_json_bytes); upload a large slick outline as a file instead")
+                return
+            if not message.get("more_body", False):
+                break
+        body = b"".join(chunks)
+        depth = json_depth(body)
+        if depth > self.max_depth:
+            await _json_reply(send, 400, "invalid_input",
+                              f"the JSON body nests arrays / objects {depth} levels deep, more than the "
+                              f"{self.max_depth} allowed; send the documented request body")
+            return
+        replayed = False
+
+        async def replay() -> Message:
+            nonlocal replayed
+            if replayed:
+                return await receive()
+            replayed = True
+            return {"type": "http.request", "body": body, "more_body": False}
+
+        await self.app(scope, replay, send)
+
+
+async def _json_reply(send: Send, status: int, code: str, message: str,
+                      headers: list[tuple[bytes, bytes]] | None = None) -> None:
     body = json.dumps(error_body(code, message)).encode()
     await send({"type": "http.response.start", "status": status,
-                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+                "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                            *(headers or [])]})
     await send({"type": "http.response.body", "body": body})
 
 

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import asyncio
 import json
-import math
 from concurrent.futures import Executor
 from typing import Any
 
 from groundstation.errors import InputError
-from groundstation.geo import LocalFrame
+from groundstation.geo import LocalFrame, geodesic_distance_m
 from groundstation.io.spill import read_spill_bytes
 from groundstation.model import Spill
 from groundstation.service.codec import dumps, spill_geojson, spill_to_api
@@ -53,6 +52,7 @@ class SpillService:
         return self.add(spill, name=spill.name or name, source=f"upload:{name}", geojson=geojson)
 
     async def upload_geojson(self, document: Any) -> dict[str, Any]:
+        """A GeoJSON object already parsed (the REST body is passed as bytes to :meth:`upload` instead)."""
         if not isinstance(document, dict) or "type" not in document:
             raise InputError("the body is not a GeoJSON object (it needs a 'type', e.g. FeatureCollection)")
         return await self.upload(json.dumps(document).encode(), "upload.geojson")
@@ -70,9 +70,8 @@ class SpillService:
 def _read(data: bytes, name: str, frame: LocalFrame | None) -> tuple[Spill, dict[str, Any]]:
     """In the executor: parse into ``frame`` (or the slick's own frame when it is far away), and
     convert to WGS84 in the same thread (pyproj transformers are per thread)."""
-    spill = read_spill_bytes(data, name, frame)
-    if frame is not None:
-        c = spill.geometry.centroid
-        if math.hypot(c.x, c.y) > OWN_FRAME_BEYOND_M:
-            spill = read_spill_bytes(data, name)
+    spill = read_spill_bytes(data, name)   # first in its own frame: a frame half a world away distorts it
+    if frame is not None and geodesic_distance_m(frame.lon0, frame.lat0, spill.frame.lon0,
+                                                 spill.frame.lat0) <= OWN_FRAME_BEYOND_M:
+        spill = read_spill_bytes(data, name, frame)
     return spill, spill_geojson(spill)

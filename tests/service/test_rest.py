@@ -78,3 +78,65 @@ async def test_camera_latest_and_mjpeg(live: Live) -> None:
     await pusher
     assert r.headers["content-type"].startswith("multipart/x-mixed-replace")
     assert r.content.count(b"--frame\r\nContent-Type: image/jpeg") == 2
+
+
+# ------------------------------------------------------------------ hostile or careless input (issue #17)
+
+import pytest  # noqa: E402
+
+
+@pytest.mark.parametrize("document", [
+    {"type": "Polygon"},                                              # KeyError: 'coordinates' (a 500)
+    {"type": "FeatureCollection", "features": 5},                      # TypeError
+    {"type": "FeatureCollection", "features": [5]},                    # AttributeError
+    {"type": "Feature", "geometry": {"type": "MultiPolygon"}},
+    {"type": "Polygon", "coordinates": [[[179.95, -17.05], [-179.99, -17.05], [-179.99, -16.98], [179.95, -17.05]]]},
+])
+async def test_malformed_geojson_bodies_are_400_with_a_reason(live: Live, document: Any) -> None:
+    r = await live.post("/api/spills", json=document)
+    assert r.status_code == 400, r.text
+    assert r.json()["error"] == "invalid_input" and len(r.json()["message"]) > 40
+
+
+async def test_a_slick_split_at_the_antimeridian_is_stored_with_its_true_area(live: Live) -> None:
+    from shapely.geometry import shape
+
+    from groundstation.geo import geodesic_area_m2
+
+    split = {"type": "MultiPolygon", "coordinates": [
+        [[[179.95, -17.05], [180.0, -17.05], [180.0, -16.98], [179.95, -16.98], [179.95, -17.05]]],
+        [[[-180.0, -17.05], [-179.99, -17.05], [-179.99, -16.98], [-180.0, -16.98], [-180.0, -17.05]]]]}
+    r = await live.post("/api/spills", json=split)
+    assert r.status_code == 201, r.text
+    assert r.json()["area_m2"] == pytest.approx(geodesic_area_m2(shape(split)), rel=1e-3)   # was 8x too large
+
+
+@pytest.mark.parametrize("params,match", [
+    ({"swath_width_m": 0.01}, "greater than or equal to 0.5"),         # 39 s and 1.1 GB, then 7.8 GB
+    ({"spray_height_m": 0.001}, "greater than or equal to 0.5"),       # ValueError: array is too big
+    ({"spray_height_m": 0.5, "nozzle_half_angle_deg": 1.0}, "swath is 0.0123 m"),
+    ({"asv_spacing_m": 0.001}, "greater than or equal to 1"),          # GEOSException: Tolerance is too small
+    ({"border_offset_m": 0.0001}, "greater than or equal to 0.5"),
+    ({"coverage_target": 1e-9}, "greater than or equal to 0.5"),
+])
+async def test_plan_numbers_have_sane_bounds(live: Live, blob_geojson: dict[str, Any], params: dict[str, Any],
+                                            match: str) -> None:
+    spill = (await live.post("/api/spills", json=blob_geojson)).json()
+    r = await live.post("/api/plans", json={"spill_id": spill["id"], **params}, timeout=10)
+    assert r.status_code == 422, r.text
+    assert match in r.json()["message"]
+
+
+async def test_plan_work_is_budgeted_before_planning(live: Live) -> None:
+    import time
+
+    from support import shared_path
+
+    large = json.loads(shared_path("scenarios", "large-slick.geojson").read_text())
+    spill = (await live.post("/api/spills", files={"file": ("large.geojson", json.dumps(large).encode())})).json()
+    started = time.monotonic()
+    r = await live.post("/api/plans", json={"spill_id": spill["id"], "swath_width_m": 0.5, "sweep_angle_deg": 0})
+    assert r.status_code == 422 and "spray legs" in r.json()["message"] and "widen the swath" in r.json()["message"]
+    r = await live.post("/api/plans", json={"spill_id": spill["id"], "asv_spacing_m": 1.0})
+    assert r.status_code in (400, 422)                   # no vehicle configured, or a budget: never planned
+    assert time.monotonic() - started < 10               # refused from the estimate, not after planning

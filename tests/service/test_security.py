@@ -49,31 +49,146 @@ async def test_mutating_endpoints_need_the_token(live: Live, routes: list[tuple[
     assert (await live.get("/api/spills")).json() == []
 
 
-async def test_websocket_refuses_missing_and_wrong_token(live: Live) -> None:
+async def test_websocket_takes_the_token_in_its_first_message_only(live: Live) -> None:
     url = live.server.ws_url + "/api/ws"
-    with pytest.raises(InvalidStatus) as wrong:
-        async with websockets.connect(url + "?token=wrong"):
-            pass
-    assert wrong.value.response.status_code == 403
+    for query in ("?token=wrong", "?token=" + live.services.token):
+        # a token in the URL lands in access logs, proxies and history: refused even when right
+        with pytest.raises(InvalidStatus) as refused:
+            async with websockets.connect(url + query):
+                pass
+        assert refused.value.response.status_code == 400
+        assert b"first message" in refused.value.response.body
     async with websockets.connect(url) as ws:  # no token at all: the first message must carry it
         await ws.send(json.dumps({"hello": 1}))
         with pytest.raises(websockets.ConnectionClosed) as closed:
             await ws.recv()
     assert closed.value.rcvd.code == 4401
+    for junk in ("[" * 5000, json.dumps({"token": ["x"]}), "x" * 100_000):
+        async with websockets.connect(url) as ws:
+            await ws.send(junk)
+            with pytest.raises(websockets.ConnectionClosed) as closed:
+                await ws.recv()
+        assert closed.value.rcvd.code == 4401
     async with websockets.connect(url) as ws:
         await ws.send(json.dumps({"token": "wrong"}))
         with pytest.raises(websockets.ConnectionClosed) as closed:
             await ws.recv()
     assert closed.value.rcvd.code == 4403
-    async with websockets.connect(url + "?token=" + live.services.token) as ws:
-        assert json.loads(await ws.recv())["type"] == "hello"
-        live.services.bus.publish("alert", {"message": "hello"})
-        assert json.loads(await ws.recv())["type"] == "alert"
     async with websockets.connect(url) as ws:
         await ws.send(json.dumps({"token": live.services.token}))
         assert json.loads(await ws.recv())["type"] == "hello"
         live.services.bus.publish("event", {"message": "hello"})
         assert json.loads(await ws.recv())["data"]["message"] == "hello"
+
+
+async def test_auth_comes_before_the_body_is_read_or_validated(live: Live) -> None:
+    deep = b"[" * 5000 + b"]" * 5000
+    for body in (b"{oops", deep, b'{"spill_id": "one"}'):
+        r = await live.client.post("/api/plans", content=body, headers={"Content-Type": "application/json"})
+        assert r.status_code == 401, (body[:10], r.status_code)          # was 422 for the first and third
+        r = await live.client.post("/api/plans", content=body, headers={"Content-Type": "application/json",
+                                                                        "Authorization": "Bearer wrong"})
+        assert r.status_code == 403
+
+
+@pytest.mark.parametrize("path", ["/api/plans", "/api/spills", "/api/vehicles/uav1/commands", "/api/operation/plan"])
+async def test_deeply_nested_json_is_a_400_not_a_recursion_error(live: Live, path: str) -> None:
+    r = await live.post(path, content=b"[" * 5000 + b"]" * 5000, headers={"Content-Type": "application/json"})
+    assert r.status_code == 400, r.text                                   # was 500 RecursionError
+    assert "5000 levels deep" in r.json()["message"]
+
+
+async def test_json_bodies_are_held_to_max_json_bytes(make_service: Any) -> None:
+    async with make_service(max_json_bytes=50_000) as live:
+        ring = [[-8.715 + i * 1e-6, 41.179] for i in range(4000)]
+        r = await live.post("/api/spills", json={"type": "Polygon", "coordinates": [ring]})
+        assert r.status_code == 413 and "max_json_bytes" in r.json()["message"]
+        async def chunks() -> Any:  # no Content-Length: counted while streaming
+            for _ in range(60):
+                yield b" " * 1000
+        r = await live.post("/api/plans", content=chunks(), headers={"Content-Type": "application/json"})
+        assert r.status_code == 413
+
+
+async def test_integers_beyond_64_bits_are_422_not_500(live: Live) -> None:
+    big = 2**64
+    for path in (f"/api/spills/{big}", f"/api/plans/{big}", f"/api/plans/{big}/predicted",
+                 f"/api/plans/{big}/export", f"/api/events?since={big}"):
+        r = await live.get(path)
+        assert r.status_code == 422, (path, r.status_code)                 # was OverflowError, 500
+    for path in (f"/api/plans/{big}/approve", f"/api/plans/{big}/reject"):
+        r = await live.post(path)
+        assert r.status_code == 422, (path, r.status_code)
+    r = await live.post("/api/plans", json={"spill_id": big})
+    assert r.status_code == 422 and "spill_id" in r.json()["message"]
+
+
+async def test_host_header_must_be_the_service_s_own(make_service: Any) -> None:
+    async with make_service(allowed_hosts=["gcs.example"]) as live:
+        for host in ("attacker.example", "attacker.example:8080", "127.0.0.1.attacker.example", ""):
+            r = await live.client.get("/api/vehicles", headers={"Host": host})
+            assert r.status_code == 400, host                             # DNS rebinding: a read refused
+            assert r.json()["error"] == "bad_host" and "allowed_hosts" in r.json()["message"]
+        port = live.server.port
+        for host in (f"127.0.0.1:{port}", f"localhost:{port}", "gcs.example", f"[::1]:{port}"):
+            assert (await live.client.get("/api/health", headers={"Host": host})).status_code == 200, host
+        with pytest.raises(InvalidStatus) as refused:
+            async with websockets.connect(live.server.ws_url + "/api/ws",
+                                          additional_headers={"Host": "attacker.example"}):
+                pass
+        assert refused.value.response.status_code == 400
+
+
+async def test_the_operator_is_named_by_the_token_not_by_a_header(make_service: Any,
+                                                                   blob_geojson: dict[str, Any]) -> None:
+    alice = "alice-token-0123456789abcdef"
+    async with make_service(tokens={"alice": alice}) as live:
+        r = await live.client.post("/api/spills", json=blob_geojson,
+                                   headers={"Authorization": f"Bearer {alice}", "X-Operator": "mallory"})
+        assert r.status_code == 201, r.text
+        spill_id = r.json()["id"]
+        r = await live.client.post(f"/api/plans/{spill_id}/approve",
+                                   headers={"Authorization": f"Bearer {alice}", "X-Operator": "mallory"})
+        assert r.status_code in (404, 409), r.text                        # no such plan: authorised, refused
+        r = await live.client.post("/api/spills/detect", headers={"Authorization": "Bearer alice"})
+        assert r.status_code == 403
+    from groundstation.service.security import Tokens
+
+    tokens = Tokens("main-token-0123456789", {"alice": alice})
+    assert tokens.name_of(alice) == "alice" and tokens.name_of("main-token-0123456789") == "operator"
+    assert tokens.name_of("alice") is None and tokens.name_of("") is None
+
+
+async def test_named_token_signs_the_audit_log(make_service: Any, mocks: Any) -> None:
+    alice = "alice-token-0123456789abcdef"
+    async with make_service(tokens={"alice": alice}, vehicles=mocks.vehicles) as live:
+        r = await live.client.post("/api/vehicles/asv1/commands", json={"command": "pause"},
+                                   headers={"Authorization": f"Bearer {alice}", "X-Operator": "mallory"})
+        assert r.status_code not in (401, 403, 500), r.text                # connected or not: sent as alice
+        rows = (await live.get("/api/events")).json()
+        commands = [e for e in rows if e["kind"] == "command"]
+        assert commands and all(e["who"].startswith("alice@127.0.0.1") for e in commands), commands
+        assert not any("mallory" in json.dumps(e) for e in rows)
+
+
+async def test_stream_without_a_camera_answers_at_once(live: Live) -> None:
+    import asyncio
+
+    r = await asyncio.wait_for(live.get("/api/camera/stream.mjpg"), 10)   # hung for ever
+    assert r.status_code == 503 and "no camera is configured" in r.json()["message"]
+
+
+async def test_openapi_declares_the_bearer_scheme_and_the_errors(live: Live) -> None:
+    spec = (await live.get("/openapi.json")).json()
+    assert spec["components"]["securitySchemes"]["bearerToken"] == {
+        "type": "http", "scheme": "bearer", "description": spec["components"]["securitySchemes"]["bearerToken"][
+            "description"]}
+    for path, ops in spec["paths"].items():
+        for method, op in ops.items():
+            if method == "post":
+                assert op.get("security") == [{"bearerToken": []}], path
+                assert {"401", "403"} <= set(op["responses"]), path
+            assert "422" in op["responses"] and "500" in op["responses"], (method, path)
 
 
 async def test_oversized_bodies_are_413_json(make_service: Any) -> None:

@@ -3,7 +3,7 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 from typing import Any
 
-from fastapi import APIRouter, Request
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response, StreamingResponse
 
 from groundstation.service.routers.deps import services
@@ -12,17 +12,19 @@ router = APIRouter(prefix="/camera", tags=["camera"])
 BOUNDARY = "frame"
 
 
-@router.get("/latest.jpg", response_class=Response)
+@router.get("/latest.jpg", response_class=Response, responses={200: {"content": {"image/jpeg": {}}}})
 async def latest_frame(request: Request) -> Response:
     """The latest frame with the detection overlay."""
     return Response(services(request).camera.latest(), media_type="image/jpeg",
                     headers={"Cache-Control": "no-store"})
 
 
-@router.get("/stream.mjpg")
-async def stream(request: Request, frames: int | None = None) -> StreamingResponse:
-    """MJPEG (multipart/x-mixed-replace); ``frames`` stops after that many."""
+@router.get("/stream.mjpg", response_class=StreamingResponse,
+            responses={200: {"content": {"multipart/x-mixed-replace": {}}}})
+async def stream(request: Request, frames: int | None = Query(None, ge=1, le=1_000_000)) -> StreamingResponse:
+    """MJPEG (multipart/x-mixed-replace); ``frames`` stops after that many. 503 at once without a camera."""
     feed = services(request).camera
+    feed.check_streamable()
 
     async def parts() -> AsyncIterator[bytes]:
         async for jpeg in feed.frames(frames):

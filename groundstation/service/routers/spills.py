@@ -1,13 +1,11 @@
 from __future__ import annotations
 
-import json
-
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse, Response
 from starlette.datastructures import UploadFile
 
 from groundstation.errors import InputError
-from groundstation.service.routers.deps import OperatorDep, reply, services
+from groundstation.service.routers.deps import OperatorDep, SpillId, reply, services
 
 router = APIRouter(prefix="/spills", tags=["spills"])
 
@@ -18,7 +16,7 @@ async def list_spills(request: Request) -> Response:
 
 
 @router.get("/{spill_id}")
-async def get_spill(spill_id: int, request: Request) -> JSONResponse:
+async def get_spill(spill_id: SpillId, request: Request) -> JSONResponse:
     return reply(services(request).spills.get(spill_id))
 
 
@@ -27,7 +25,10 @@ async def get_spill(spill_id: int, request: Request) -> JSONResponse:
                                                                                   "format": "binary"}}}},
     "application/geo+json": {"schema": {"type": "object"}}, "application/json": {"schema": {"type": "object"}}}}})
 async def upload_spill(request: Request, _: OperatorDep) -> JSONResponse:
-    """A slick outline: multipart ``file`` (GeoJSON, KML, KMZ, zipped shapefile, GML) or a GeoJSON body."""
+    """A slick outline: multipart ``file`` (GeoJSON, KML, KMZ, zipped shapefile, GML) or a GeoJSON body.
+
+    A JSON body is limited to ``max_json_bytes`` (413 above); files to ``max_body_bytes``; every
+    outline to 100,000 vertices and 64 levels of JSON nesting; archive members to 64 MiB inflated."""
     s = services(request)
     kind = request.headers.get("content-type", "")
     if kind.startswith("multipart/form-data"):
@@ -39,11 +40,8 @@ async def upload_spill(request: Request, _: OperatorDep) -> JSONResponse:
     if "json" not in kind:
         raise InputError("send the slick as multipart/form-data (field 'file') or as a GeoJSON body "
                          "(Content-Type: application/geo+json)")
-    try:
-        document = json.loads(await request.body())
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise InputError(f"the body is not valid JSON: {exc}") from exc
-    return reply(await s.spills.upload_geojson(document), 201)
+    # parsed in the executor with the files (a large body parsed here would stall every other request)
+    return reply(await s.spills.upload(await request.body(), "upload.geojson"), 201)
 
 
 @router.post("/detect", status_code=201)

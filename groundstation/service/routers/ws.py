@@ -1,7 +1,8 @@
 """``/api/ws``: vehicle states, progress, detections, plans, events and alerts as JSON messages.
 
-The token comes as ``?token=`` (checked before the handshake: 403 when wrong) or as
-the first message ``{"token": "..."}`` (close codes 4401 / 4403).
+The token comes as the first message ``{"token": "..."}`` (close codes 4401 without one,
+4403 when wrong), never in the URL: URLs end up in access logs, proxies and browser history, so
+a ``?token=`` is refused before the handshake (400) whatever it holds.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from fastapi.responses import JSONResponse
 
 from groundstation.service.events import encode
-from groundstation.service.security import error_body, token_matches
+from groundstation.service.security import Tokens, error_body
 
 router = APIRouter(tags=["websocket"])
 FIRST_MESSAGE_TIMEOUT_S = 5.0
@@ -23,26 +24,25 @@ FIRST_MESSAGE_TIMEOUT_S = 5.0
 async def _token_from_first_message(ws: WebSocket) -> str | None:
     try:
         text = await asyncio.wait_for(ws.receive_text(), FIRST_MESSAGE_TIMEOUT_S)
-        data = json.loads(text)
-    except (asyncio.TimeoutError, ValueError, WebSocketDisconnect, KeyError):
+        data = json.loads(text[:4096])
+    except (asyncio.TimeoutError, ValueError, RecursionError, WebSocketDisconnect, KeyError):
         return None
-    return data.get("token") if isinstance(data, dict) else None
+    token = data.get("token") if isinstance(data, dict) else None
+    return token if isinstance(token, str) else None
 
 
-async def _authenticate(ws: WebSocket, expected: str) -> bool:
-    token = ws.query_params.get("token")
-    if token is not None:
-        if token_matches(expected, token):
-            await ws.accept()
-            return True
-        await ws.send_denial_response(JSONResponse(error_body("forbidden", "the token is wrong"), status_code=403))
+async def _authenticate(ws: WebSocket, tokens: Tokens) -> bool:
+    if "token" in ws.query_params:
+        await ws.send_denial_response(JSONResponse(error_body(
+            "bad_request", "the token does not go in the URL (URLs are logged): connect to /api/ws without it "
+                           "and send {\"token\": \"...\"} as the first message"), status_code=400))
         return False
     await ws.accept()
     token = await _token_from_first_message(ws)
     if token is None:
-        await ws.close(code=4401, reason="send the token: ?token= or a first message {\"token\": ...}")
+        await ws.close(code=4401, reason="send the token as the first message: {\"token\": \"...\"}")
         return False
-    if not token_matches(expected, token):
+    if tokens.name_of(token) is None:
         await ws.close(code=4403, reason="the token is wrong")
         return False
     return True
@@ -58,7 +58,7 @@ async def _drain(ws: WebSocket) -> None:
 @router.websocket("/ws")
 async def websocket(ws: WebSocket) -> None:
     s = ws.app.state.services
-    if not await _authenticate(ws, s.token):
+    if not await _authenticate(ws, ws.app.state.tokens):
         return
     async with s.bus.subscribe() as sub:
         await ws.send_text(encode("hello", {"subscribed": True, "vehicles": s.fleet.list()}, 0))
