@@ -184,6 +184,7 @@ class AsvLink:
         self._save_signing()
         if self._endpoint and self._endpoint.transport:
             self._endpoint.transport.close()
+            await asyncio.sleep(0)               # the socket closes on the next loop pass: the port is free after
         self._endpoint = None
         if self.state is not LinkState.CLOSED:
             self._set_state(LinkState.CLOSED)
@@ -215,7 +216,7 @@ class AsvLink:
             if time.monotonic() - last_save >= _SIGNING_SAVE_S:
                 self._save_signing()
                 last_save = time.monotonic()
-            await asyncio.sleep(1.0)
+            await asyncio.sleep(self.config.heartbeat_interval_s)
 
     async def _watchdog(self) -> None:
         while True:
@@ -345,7 +346,7 @@ class AsvLink:
             self._require_vehicle("upload a mission")
             await asv_params.check_servo_channels(self, mission)
             async with self._mission_lock:
-                await self._upload_and_verify(mission)
+                await self._upload_while_booting(mission)
         except BaseException:
             self.transfer_state = TransferState.FAILED
             raise
@@ -353,6 +354,19 @@ class AsvLink:
         self.progress = MissionProgress.of(mission)
         self.finish_note = ""
         self.finished = asyncio.Event()
+
+    async def _upload_while_booting(self, mission: Mission) -> None:
+        """ArduRover answers NO_SPACE ("Only 0 items are supported") until its storage is up, ~1 s after boot."""
+        deadline = time.monotonic() + self.config.transfer_timeout_s
+        while True:
+            try:
+                return await self._upload_and_verify(mission)
+            except MissionRejected as exc:
+                booting = any("Only 0 items" in text for text in self.recent_status(2.0))
+                if exc.result != "NO_SPACE" or not booting or time.monotonic() > deadline:
+                    raise
+                log.info("%s is still starting (it stores 0 items yet): upload again in 1 s", self.vehicle_id)
+            await asyncio.sleep(1.0)
 
     async def _upload_and_verify(self, mission: Mission) -> None:
         upload = Upload(self, (home_item(mission.home),) + mission.items)
@@ -468,8 +482,7 @@ class AsvLink:
         await self.set_mode("AUTO")
         if not self.snapshot.armed:
             await self.arm()
-        await self.command(MavCmd.MISSION_START, 0, 0)
-        self.progress.started = True
+        await self.command(MavCmd.MISSION_START, 0, 0)   # progress counts from the boat's first ACTIVE on
 
     async def pause(self) -> None:
         await self.set_mode("HOLD")

@@ -33,6 +33,9 @@ class AsvLinkConfig:
     command_timeout_s: float = 0.5          # per attempt (as MAVSDK: 0.5 s, 3 retries)
     command_retries: int = 3
     heartbeat_timeout_s: float = 3.0
+    #: Our GCS heartbeat. The boat's GCS failsafe counts its own (simulated) time: under SITL --speed N keep
+    #: N x this well below FS_GCS_TIMEOUT, or the failsafe fires while the link is fine.
+    heartbeat_interval_s: float = 1.0
     param_timeout_s: float = 3.0            # one parameter read / set
     param_retry_s: float = 0.5
     pump_servo: int = 10                    # SERVO_OUTPUT_RAW channel of the sprinkler pump; on above 1500 us

@@ -42,12 +42,17 @@ class MissionProgress:
     reached: list[int] = field(default_factory=list)
     complete: bool = False
     ignored: int = 0            # progress messages that were not about this mission
+    #: (channel, pwm) of the DO_SET_SERVO items after the last waypoint: ArduRover 4.5.7 runs only the first
+    #: DO item after the last NAV item before "Mission Complete" (a pump-off there never happens).
+    trailing_servos: tuple[tuple[int, int], ...] = ()
 
     @classmethod
     def of(cls, mission: Mission) -> MissionProgress:
         navs = tuple(n for n, item in enumerate(mission.items, start=1)
                      if item.command < NAV_LAST and item.command != MavCmd.NAV_RETURN_TO_LAUNCH)
-        return cls(count=len(mission.items), nav_items=navs)
+        tail = mission.items[navs[-1]:] if navs else ()
+        servos = tuple((int(i.param1), int(i.param2)) for i in tail if i.command == MavCmd.DO_SET_SERVO)
+        return cls(count=len(mission.items), nav_items=navs, trailing_servos=servos)
 
     def on_current(self, msg: Message) -> bool:
         """Take a MISSION_CURRENT; True when it made the mission complete just now."""
@@ -122,17 +127,24 @@ def on_mission_current(msg: Message) -> dict[str, Any]:
 
 
 async def finish_loop(link: AsvLink) -> None:
-        """ArduRover stays armed in AUTO after "Mission Complete": HOLD + disarm it, or say it is handed over."""
+    """ArduRover stays armed in AUTO after "Mission Complete": run the trailing servo items it skipped (the pump
+    off), then HOLD + disarm, or say the boat is handed over (``on_complete``)."""
+    notes = []
+    try:
+        for channel, pwm in link.progress.trailing_servos:
+            await link.set_servo(channel, pwm)
+        if link.progress.trailing_servos:
+            notes.append(f"servo items after the last waypoint sent as commands ({len(link.progress.trailing_servos)})")
         if link.config.on_complete == "handover":
-            link.finish_note = ("loop complete: the boat is left ARMED in AUTO, station-keeping at the last "
-                                "waypoint; the operator has it (on_complete = handover)")
+            notes.append("the boat is left ARMED in AUTO, station-keeping at the last waypoint; the operator "
+                         "has it (on_complete = handover)")
         else:
-            try:
-                await link.set_mode("HOLD")
-                await link.disarm()
-                link.finish_note = "loop complete: the ground station put the boat in HOLD and disarmed it"
-            except LinkError as exc:
-                link.finish_note = (f"loop complete, but HOLD / disarm failed ({exc}): the boat may still be "
-                                    "armed in AUTO: take it over")
-        log.warning("%s: %s", link.vehicle_id, link.finish_note)
-        link.finished.set()
+            await link.set_mode("HOLD")
+            await link.disarm()
+            notes.append("the ground station put the boat in HOLD and disarmed it")
+    except LinkError as exc:
+        notes.append(f"but the end-of-loop commands failed ({exc}): the boat may still be armed in AUTO with the "
+                     "pump on: take it over")
+    link.finish_note = "loop complete: " + "; ".join(notes)
+    log.warning("%s: %s", link.vehicle_id, link.finish_note)
+    link.finished.set()

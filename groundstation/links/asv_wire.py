@@ -78,15 +78,28 @@ def _int_param(value: float) -> int:
     return int(round(value)) if math.isfinite(value) else 0
 
 
+#: Commands whose param4 (yaw) may be NaN: ArduPilot's AP_Mission::sanity_check_params refuses NaN in
+#: params 1-4 of every other item (MISSION_ACK INVALID_PARAMn), e.g. a DO_SET_SERVO with param3 NaN.
+NAN_PARAM4_COMMANDS = frozenset({int(MavCmd.NAV_WAYPOINT), int(MavCmd.NAV_LAND), int(MavCmd.NAV_TAKEOFF), 84, 85})
+
+
+def wire_params(item: MissionItem) -> tuple[float, float, float, float, float]:
+    """param1-4 and z as ArduPilot takes them: NaN ("unset") becomes 0 except where it is allowed."""
+    p4 = item.param4 if item.command in NAN_PARAM4_COMMANDS else _finite(item.param4)
+    return _finite(item.param1), _finite(item.param2), _finite(item.param3), p4, _finite(item.param7)
+
+
+def _finite(value: float) -> float:
+    return value if math.isfinite(value) else 0.0
+
+
 def item_to_wire(item: MissionItem, seq: int, target: tuple[int, int]) -> Message:
-    """A :class:`MissionItem` as a ``MISSION_ITEM_INT`` (lat/lon as degE7 in global frames)."""
-    if item.frame in GLOBAL_FRAMES:
-        x, y = _int_param(item.param5 * 1e7), _int_param(item.param6 * 1e7)
-    else:
-        x, y = _int_param(item.param5), _int_param(item.param6)
+    """A :class:`MissionItem` as a ``MISSION_ITEM_INT`` (lat/lon as degE7 in global frames, NaN params as 0)."""
+    x, y = _wire_xy(item)
+    p1, p2, p3, p4, z = wire_params(item)
     return mavlink.MAVLink_mission_item_int_message(
-        target[0], target[1], seq, item.frame, item.command, 0, int(item.autocontinue),
-        item.param1, item.param2, item.param3, item.param4, x, y, item.param7, MISSION_TYPE)
+        target[0], target[1], seq, item.frame, item.command, 0, int(item.autocontinue), p1, p2, p3, p4, x, y, z,
+        MISSION_TYPE)
 
 
 def item_from_wire(msg: Message) -> MissionItem:

@@ -64,6 +64,7 @@ SUPPORTED_MISSION_COMMANDS = frozenset({
     189, 205, 206, 211, 223,             # DO: LAND_START, MOUNT_CONTROL, SET_CAM_TRIGG_DIST, GRIPPER, ENGINE_CONTROL
 })
 _NAV_LAST = 95
+_NAN_PARAM4 = frozenset({16, 21, 22, 84, 85})  # NAV_WAYPOINT, LAND, TAKEOFF, VTOL_*: yaw may be NaN
 _GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
 _DOWNLOAD_FRAME = {5: 0, 6: 3, 11: 10}  # ArduPilot reports non-INT frame numbers
 _MISSION = mavlink.MAV_MISSION_TYPE_MISSION
@@ -373,6 +374,9 @@ class MockASV:
             return mavlink.MAV_MISSION_ACCEPTED     # home: accepted and ignored
         if msg.command not in SUPPORTED_MISSION_COMMANDS:
             return mavlink.MAV_MISSION_UNSUPPORTED
+        for number, value in enumerate((msg.param1, msg.param2, msg.param3, msg.param4), start=1):
+            if math.isnan(value) and not (number == 4 and msg.command in _NAN_PARAM4):  # AP_Mission::sanity_check_params
+                return int(getattr(mavlink, f"MAV_MISSION_INVALID_PARAM{number}"))
         positional = msg.command < _NAV_LAST and msg.command not in (20, 93)
         if positional and msg.frame not in _GLOBAL_FRAMES:
             return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
