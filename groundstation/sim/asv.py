@@ -611,7 +611,8 @@ class MockASV:
                 return None
             item = self.mission[self.current_seq - 1]
             if item.command >= _NAV_LAST:
-                self._do_item(item)
+                if not self._skipped_at_the_end(self.current_seq):
+                    self._do_item(item)
                 self._advance()
                 continue
             if item.command == MavCmd.NAV_RETURN_TO_LAUNCH:
@@ -625,6 +626,12 @@ class MockASV:
             self._reached(self.current_seq)
             self._advance()
         return None
+
+    def _skipped_at_the_end(self, seq: int) -> bool:
+        """ArduRover 4.5.7 runs only the first DO item after the last NAV item, then says "Mission Complete"."""
+        after = self.mission[seq:]
+        previous = self.mission[seq - 2] if seq >= 2 else None
+        return not any(m.command < _NAV_LAST for m in after) and previous is not None and previous.command >= _NAV_LAST
 
     def _hold_done(self, item: Message, now: float) -> bool:
         hold_s = item.param1 if item.command in (16, 19) and math.isfinite(item.param1) else 0.0

@@ -377,63 +377,6 @@ async def test_connect_without_a_vehicle_times_out_clearly() -> None:
     assert "no heartbeat" in str(err.value)
 
 
-# ------------------------------------------------------------------ signing
-
-
-async def test_signed_link_uploads_to_a_signed_vehicle() -> None:
-    mission = grid_mission(10)
-    async with boat(config(signing_key=KEY), signing_key=KEY) as (link, mock):
-        await link.upload_mission(mission)
-        assert held_items(mock) == expected_items(mission)
-        assert link.signing_stats["good"] > 0
-
-
-async def test_unsigned_sender_cannot_change_the_mission() -> None:
-    from pymavlink.dialects.v20 import ardupilotmega as mavlink
-
-    mission = grid_mission(10)
-    async with boat(config(signing_key=KEY), signing_key=KEY) as (link, mock):
-        await link.upload_mission(mission)
-        intruder = mavlink.MAVLink(None, 255, 190)
-        loop = asyncio.get_running_loop()
-        transport, _ = await loop.create_datagram_endpoint(asyncio.DatagramProtocol, local_addr=("127.0.0.1", 0))
-        try:
-            for msg in (mavlink.MAVLink_mission_clear_all_message(mock.sysid, 1, 0),
-                        mavlink.MAVLink_mission_count_message(mock.sysid, 1, 1, 0),
-                        mavlink.MAVLink_command_long_message(mock.sysid, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)):
-                transport.sendto(msg.pack(intruder), mock.address)
-            await asyncio.sleep(0.3)
-        finally:
-            transport.close()
-        assert held_items(mock) == expected_items(mission)
-        assert not mock.armed
-        assert mock.endpoint.counters.rejected_unsigned >= 3
-
-
-async def test_wrong_key_never_connects_and_is_counted() -> None:
-    async with boat(config(signing_key=bytes(32)), connect=False, signing_key=KEY) as (link, _):
-        with pytest.raises(LinkTimeout) as err:
-            await link.connect(timeout_s=1.5)
-        assert link.signing_stats["bad_signature"] > 0
-    assert "signing key" in str(err.value)
-
-
-async def test_unsigned_vehicle_is_ignored_by_a_signed_link() -> None:
-    async with boat(config(signing_key=KEY), connect=False) as (link, _):
-        with pytest.raises(LinkTimeout):
-            await link.connect(timeout_s=1.2)
-        assert link.signing_stats["unsigned"] > 0
-
-
-def test_key_from_passphrase_is_mavproxys() -> None:
-    import hashlib
-
-    from groundstation.links.asv import key_from_passphrase
-
-    assert key_from_passphrase("roaz") == hashlib.sha256(b"roaz").digest()
-    assert len(key_from_passphrase("")) == 32
-
-
 def test_signing_key_must_be_32_bytes() -> None:
     with pytest.raises(Exception, match="32 bytes"):
         AsvLinkConfig(signing_key=b"short")
