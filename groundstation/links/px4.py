@@ -1,22 +1,26 @@
 """The UAV link: a PX4 multirotor over MAVSDK 4.x (the native asyncio binding, ``mavsdk.asyncio``).
 
-This is the only module that imports :mod:`mavsdk`. Each :class:`Px4Link` owns its own
-``Mavsdk`` instance (MAVSDK 4 runs in-process; there is no mavsdk_server or gRPC port to
-share), so several links run side by side, one UDP port each.
+Only ``links/px4*.py`` import :mod:`mavsdk`. Each :class:`Px4Link` owns its own ``Mavsdk`` instance
+(MAVSDK 4 runs in-process; there is no mavsdk_server or gRPC port to share), so several links run side
+by side, one UDP port each; ``links/isolated.py`` runs one in a child process so a crash of MAVSDK
+cannot take the service down.
 
-* :meth:`Px4Link.connect` waits for the autopilot's heartbeat, then for a global position and
-  a home position (``telemetry.health``).
-* :meth:`Px4Link.upload_mission` sends the mission with ``mission_raw`` (so DO_SET_ACTUATOR /
-  DO_SET_SERVO sprayer items go as they are), downloads it back and compares; a mismatch
-  clears the vehicle's mission, so a mission the link reports as uploaded is always complete.
+* :meth:`Px4Link.connect` waits for the autopilot's heartbeat, then for a global position and a home
+  position (``telemetry.health``), then sets the telemetry rates the service needs
+  (``links/px4_telemetry.py``: PX4's own rates overflow MAVSDK's callback queue).
+* :meth:`Px4Link.upload_mission` sends the mission with ``mission_raw`` (so DO_SET_ACTUATOR sprayer
+  items go as they are), downloads it back and compares (a mismatch clears the vehicle's mission), then
+  sets the current item to 0: PX4 keeps its current item on an identical re-upload.
+* :meth:`Px4Link.start_mission` confirms MISSION mode from the heartbeat; while PX4 says Mission is
+  "currently not available" (right after a large upload) it retries, re-arming if PX4 disarmed itself
+  meanwhile; otherwise it raises with PX4's refusal.
+* Refusals quote only the STATUSTEXT that arrives with or just after the command's ACK
+  (``links/px4_texts.py``); commands retry briefly on ``BUSY``; every call has an explicit timeout;
+  MAVSDK results become :class:`~groundstation.errors.MissionRejected`, :class:`CommandDenied` or
+  :class:`LinkTimeout`.
 * :meth:`Px4Link.states` fills ``VehicleState.sprayer_on`` by inference: MAVSDK has no sprayer
-  telemetry, so the state is the one the last sprayer item (DO_SET_ACTUATOR on the sprayer's
-  actuator, DO_SET_SERVO on its channel) before the mission's current item set, for the mission
-  this link uploaded and verified, while the vehicle flies it in MISSION mode; otherwise off
-  (see :func:`sprayer_table`).
-* Commands retry briefly on ``BUSY``; every call has an explicit timeout; MAVSDK results
-  become :class:`~groundstation.errors.MissionRejected`, :class:`CommandDenied` or
-  :class:`LinkTimeout`, carrying the vehicle's result and its last STATUSTEXT.
+  telemetry, so it is the state the last sprayer item before the current item set, for the mission this
+  link uploaded and verified, while the vehicle flies it in MISSION mode (``px4_items.sprayer_table``).
 """
 
 from __future__ import annotations
@@ -27,7 +31,6 @@ import enum
 import logging
 import math
 import time
-from collections import deque
 from collections.abc import AsyncIterator, Awaitable, Callable
 from dataclasses import dataclass, replace
 from typing import Any, TypeVar
@@ -39,14 +42,21 @@ from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync, MissionRawError,
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from groundstation.errors import CommandDenied, LinkError, LinkTimeout, MissionRejected
-from groundstation.model import NAN, GeoPoint, MavFrame, Mission, MissionItem, VehicleKind, VehicleState
+from groundstation.links import px4_telemetry as feeds
+from groundstation.links.px4_items import (
+    from_raw_item, items_differ, sprayer_table, to_raw_items, unsupported_items,
+)
+from groundstation.links.px4_texts import StatusTexts
+from groundstation.model import NAN, GeoPoint, Mission, VehicleKind, VehicleState
+
+__all__ = ["LinkState", "Px4Link", "Px4Timeouts", "from_raw_item", "items_differ", "sprayer_table", "to_raw_items"]
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
 
-#: Frames that mean the same on download (PX4 reports int frames in int mode).
-_SAME_FRAME = {MavFrame.GLOBAL: MavFrame.GLOBAL_INT, MavFrame.GLOBAL_RELATIVE_ALT: MavFrame.GLOBAL_RELATIVE_ALT_INT}
-_GLOBAL_FRAMES = frozenset({0, 3, 5, 6})
+#: PX4's words when a mode switch is refused only for the moment (right after a large upload).
+_NOT_AVAILABLE = "currently not available"
+_SELF_DISARMED = "preflight disarming"
 
 
 class LinkState(enum.Enum):
@@ -66,93 +76,16 @@ class Px4Timeouts:
     upload_per_item_s: float = 0.05
     busy_retries: int = 3
     busy_wait_s: float = 0.5
+    #: start_mission: how long to retry while Mission is "currently not available" and to see the mode.
+    mode_s: float = 20.0
+    #: How long a refusal waits for its STATUSTEXT (PX4 sends it after the ACK).
+    reason_s: float = 1.5
+    #: start_mission from MISSION mode (after a landing): the mode must hold this long with no refusal text.
+    settle_s: float = 0.5
 
-
-# ----------------------------------------------------------------------------- conversions
-
-
-def _x_y(item: MissionItem) -> tuple[int, int]:
-    if item.frame in _GLOBAL_FRAMES:
-        return int(round(item.param5 * 1e7)), int(round(item.param6 * 1e7))
-    return (int(round(item.param5)) if math.isfinite(item.param5) else 0,
-            int(round(item.param6)) if math.isfinite(item.param6) else 0)
-
-
-def to_raw_items(mission: Mission) -> list[RawItem]:
-    """Mission items as MAVSDK MissionRaw items (MISSION_ITEM_INT: lat/lon * 1e7), item 0 current."""
-    raw = []
-    for seq, item in enumerate(mission.items):
-        x, y = _x_y(item)
-        raw.append(RawItem(seq, int(item.frame), int(item.command), int(seq == 0), int(item.autocontinue),
-                           item.param1, item.param2, item.param3, item.param4, x, y, item.param7, 0))
-    return raw
-
-
-def from_raw_item(raw: Any) -> MissionItem:
-    frame = int(raw.frame)
-    scale = 1e-7 if frame in _GLOBAL_FRAMES else 1.0
-    return MissionItem(int(raw.command), frame, raw.param1, raw.param2, raw.param3, raw.param4,
-                       raw.x * scale, raw.y * scale, raw.z, autocontinue=bool(raw.autocontinue))
-
-
-def _same_float(a: float, b: float) -> bool:
-    if math.isnan(a) or math.isnan(b):
-        return math.isnan(a) and math.isnan(b)
-    return math.isclose(a, b, rel_tol=1e-6, abs_tol=1e-4)
-
-
-def items_differ(sent: list[RawItem], got: list[RawItem]) -> str | None:
-    """Why the downloaded items are not the uploaded ones, or None when they are the same."""
-    if len(sent) != len(got):
-        return f"the vehicle holds {len(got)} items, {len(sent)} were sent"
-    for a, b in zip(sent, got):
-        frame_a = _SAME_FRAME.get(a.frame, a.frame)
-        frame_b = _SAME_FRAME.get(b.frame, b.frame)
-        same = (a.command == b.command and frame_a == frame_b and a.x == b.x and a.y == b.y
-                and all(_same_float(p, q) for p, q in zip(
-                    (a.param1, a.param2, a.param3, a.param4, a.z), (b.param1, b.param2, b.param3, b.param4, b.z))))
-        if not same:
-            return f"item {a.seq} differs (sent command {a.command} frame {a.frame}, got {b.command} frame {b.frame})"
-    return None
-
-
-def _sprayer_after(item: RawItem, on: bool, actuator: int, servo_channel: int) -> bool:
-    """The sprayer state once ``item`` has run (``on`` before it), as PX4 / the mock switch it."""
-    if item.command == 187:  # MAV_CMD_DO_SET_ACTUATOR: param1..6 = actuators 1..6 of set param7
-        index = actuator - 1
-        group = item.z if math.isfinite(item.z) else 0.0
-        if int(group) != index // 6:
-            return on
-        value = (item.param1, item.param2, item.param3, item.param4, float(item.x), float(item.y))[index % 6]
-        return value > 0.5 if math.isfinite(value) else on  # NaN: leave the actuator as it is
-    if item.command == 183:  # MAV_CMD_DO_SET_SERVO: param1 channel, param2 PWM
-        if math.isfinite(item.param1) and int(item.param1) == servo_channel and math.isfinite(item.param2):
-            return item.param2 >= 1500
-    return on
-
-
-def sprayer_table(items: list[RawItem], actuator: int = 1, servo_channel: int = 9) -> tuple[bool, ...]:
-    """``table[k]``: whether the sprayer is on while item ``k`` is current (``len(items) + 1`` entries).
-
-    PX4 runs DO items as the mission passes them, so the sprayer is what the last sprayer item
-    before ``k`` set (off before the first); ``table[len(items)]`` is the state after the last item.
-    DO_JUMP is not followed: the items count in sequence order.
-    """
-    on = False
-    table = [on]
-    for item in items:
-        on = _sprayer_after(item, on, actuator, servo_channel)
-        table.append(on)
-    return tuple(table)
-
-
-_MODE_NAMES = {0: "UNKNOWN", 1: "READY", 2: "TAKEOFF", 3: "HOLD", 4: "MISSION", 5: "RETURN_TO_LAUNCH",
-               6: "LAND", 7: "OFFBOARD", 8: "FOLLOW_ME", 9: "MANUAL", 10: "ALTCTL", 11: "POSCTL",
-               12: "ACRO", 13: "STABILIZED", 14: "RATTITUDE"}
 
 _MISSION_ADVICE = {
-    MissionRawResult.UNSUPPORTED: "an item the vehicle cannot execute (PX4: a DO command must have frame 2 "
-                                  "MISSION, not a global frame); fix the plan and upload again",
+    MissionRawResult.UNSUPPORTED: "an item the vehicle cannot execute; fix the plan and upload again",
     MissionRawResult.TOO_MANY_MISSION_ITEMS: "the mission is larger than the vehicle can store; split it "
                                              "into sorties",
     MissionRawResult.DENIED: "the vehicle does not accept a mission now; hold or land it and retry",
@@ -186,6 +119,8 @@ class Px4Link:
         self._uploaded: list[RawItem] | None = None
         #: sprayer_table() of the mission the vehicle is known to hold; None = unknown (sprayer reported off).
         self._spray_table: tuple[bool, ...] | None = None
+        #: The vehicle reported the mission finished (current = count) since the last upload / start.
+        self._finished = False
         self.state = LinkState.DISCONNECTED
         self.home: GeoPoint | None = None
         self._mavsdk: Mavsdk | None = None
@@ -193,7 +128,7 @@ class Px4Link:
         self._action: ActionAsync | None = None
         self._mission: MissionRawAsync | None = None
         self._telemetry: TelemetryAsync | None = None
-        self._texts: deque[tuple[float, str]] = deque(maxlen=20)
+        self._texts = StatusTexts()
         self._tasks: list[asyncio.Task[None]] = []
 
     # ------------------------------------------------------------------ connection
@@ -206,6 +141,7 @@ class Px4Link:
         try:
             await self._open(timeout)
             await self._wait_position(max(deadline - time.monotonic(), 0.1))
+            await feeds.set_rates(self._telemetry, self.vehicle_id, self.timeouts.command_s)
         except BaseException:
             await self.close()
             raise
@@ -244,16 +180,15 @@ class Px4Link:
     async def _collect_texts(self) -> None:
         assert self._telemetry is not None
         async for text in self._telemetry.subscribe_status_text():
-            self._texts.append((time.monotonic(), text.text))
+            self._texts.add(text.text, int(text.type))
 
     def vehicle_says(self, within_s: float = 10.0) -> str:
         """The vehicle's latest STATUSTEXT of the last ``within_s`` seconds ('' when none)."""
-        now = time.monotonic()
-        recent = [text for when, text in self._texts if now - when <= within_s]
-        return recent[-1] if recent else ""
+        return self._texts.latest(within_s)
 
-    def _says(self) -> str:
-        text = self.vehicle_says()
+    async def _says(self, mark: float) -> str:
+        """' Vehicle says: ...' with the texts that came after ``mark`` (the command's send time), or ''."""
+        text = await self._texts.reason(mark, self.timeouts.reason_s)
         return f" Vehicle says: {text!r}." if text else ""
 
     async def close(self) -> None:
@@ -283,23 +218,26 @@ class Px4Link:
         return self.timeouts.upload_base_s + self.timeouts.upload_per_item_s * n
 
     async def upload_mission(self, mission: Mission, verify: bool = True) -> None:
-        """Upload with MissionRaw, then (``verify``) download and compare; a mismatch clears the vehicle."""
+        """Upload with MissionRaw, then (``verify``) download and compare (a mismatch clears the vehicle),
+        then set the current item to 0 (PX4 keeps its current item when the same mission comes again)."""
         plugin = self._require(self._mission)
         raw = to_raw_items(mission)
         self._spray_table = None  # from here on the vehicle may hold either mission
-        await self._mission_call(lambda: plugin.upload_mission(raw), "upload", self._upload_timeout(len(raw)))
-        if not verify:
-            return
-        got = await self._mission_call(plugin.download_mission, "verify download", self._upload_timeout(len(raw)))
-        problem = items_differ(raw, list(got))
-        if problem is None:
+        self._finished = False
+        await self._mission_call(lambda: plugin.upload_mission(raw), "upload", self._upload_timeout(len(raw)), raw)
+        if verify:
+            got = await self._mission_call(plugin.download_mission, "verify download", self._upload_timeout(len(raw)))
+            problem = items_differ(raw, list(got))
+            if problem is not None:
+                self._uploaded = None
+                with contextlib.suppress(LinkError):
+                    await self._mission_call(plugin.clear_mission, "clear", self.timeouts.command_s)
+                raise MissionRejected(f"{self.vehicle_id}: the mission read back is not the one sent ({problem}); "
+                                      "the vehicle's mission was cleared, upload again", result="VERIFY_MISMATCH")
+        await self._mission_call(lambda: plugin.set_current_mission_item(0), "set current item 0",
+                                 self.timeouts.command_s)
+        if verify:
             self._adopt(raw)
-        else:
-            self._uploaded = None
-            with contextlib.suppress(LinkError):
-                await self._mission_call(plugin.clear_mission, "clear", self.timeouts.command_s)
-            raise MissionRejected(f"{self.vehicle_id}: the mission read back is not the one sent ({problem}); "
-                                  "the vehicle's mission was cleared, upload again", result="VERIFY_MISMATCH")
 
     async def download_mission(self) -> Mission:
         plugin = self._require(self._mission)
@@ -334,58 +272,69 @@ class Px4Link:
         table = self._spray_table
         if table is None or state.mode != "MISSION" or not state.armed or state.mission_count != len(table) - 1:
             return False
+        if self._finished or state.mission_current >= state.mission_count:
+            self._finished = True  # MAVSDK may show the last waypoint again after the end: still finished
+            return table[-1]
         return 0 <= state.mission_current < len(table) and table[state.mission_current]
 
-    async def _mission_call(self, call: Callable[[], Awaitable[T]], what: str, timeout_s: float) -> T:
+    async def _mission_call(self, call: Callable[[], Awaitable[T]], what: str, timeout_s: float,
+                            items: list[RawItem] | None = None) -> T:
         for attempt in range(self.timeouts.busy_retries + 1):
+            mark = time.monotonic()
             try:
                 return await asyncio.wait_for(call(), timeout_s)
             except MissionRawError as exc:
                 if exc.result == MissionRawResult.BUSY and attempt < self.timeouts.busy_retries:
                     await asyncio.sleep(self.timeouts.busy_wait_s)
                     continue
-                raise self._mission_error(what, exc) from exc
+                raise await self._mission_error(what, exc, mark, items) from exc
             except TimeoutError as exc:
                 raise LinkTimeout(f"{self.vehicle_id}: mission {what} got no answer within {timeout_s:.0f} s; "
                                   "check the link and retry", result="TIMEOUT") from exc
         raise AssertionError("unreachable")
 
-    def _mission_error(self, what: str, exc: MissionRawError) -> LinkError:
+    async def _mission_error(self, what: str, exc: MissionRawError, mark: float,
+                             items: list[RawItem] | None = None) -> LinkError:
         result = exc.result
-        if result == MissionRawResult.TIMEOUT:
-            return LinkTimeout(f"{self.vehicle_id}: mission {what} timed out: the link to the vehicle was lost "
-                               f"or too lossy.{self._says()} The vehicle keeps its previous mission; check the "
-                               "radio link and upload again", result=result.name)
         if result == MissionRawResult.NO_SYSTEM:
             return LinkTimeout(f"{self.vehicle_id}: mission {what}: the vehicle is gone (no heartbeat); "
                                "check the link", result=result.name)
+        says = await self._says(mark)
+        if result == MissionRawResult.TIMEOUT:
+            return LinkTimeout(f"{self.vehicle_id}: mission {what} timed out: the link to the vehicle was lost "
+                               f"or too lossy.{says} The vehicle keeps its previous mission; check the "
+                               "radio link and upload again", result=result.name)
         advice = _MISSION_ADVICE.get(result, "check the vehicle's messages and retry")
-        return MissionRejected(f"{self.vehicle_id}: the vehicle refused the mission {what} ({result.name}).{self._says()} "
-                               f"Reason: {advice}. The vehicle keeps its previous mission.", result=result.name)
+        if result == MissionRawResult.UNSUPPORTED and items is not None and (cause := unsupported_items(items)):
+            advice = f"{cause}; fix the plan and upload again"
+        kept = " The vehicle keeps its previous mission." if items is not None else ""
+        return MissionRejected(f"{self.vehicle_id}: the vehicle refused the mission {what} ({result.name}).{says} "
+                               f"Reason: {advice}.{kept}", result=result.name)
 
     # ------------------------------------------------------------------ commands
     async def _action_call(self, call: Callable[[], Awaitable[T]], what: str) -> T:
         for attempt in range(self.timeouts.busy_retries + 1):
+            mark = time.monotonic()
             try:
                 return await asyncio.wait_for(call(), self.timeouts.command_s)
             except ActionError as exc:
                 if exc.result == ActionResult.BUSY and attempt < self.timeouts.busy_retries:
                     await asyncio.sleep(self.timeouts.busy_wait_s)
                     continue
-                raise self._action_error(what, exc) from exc
+                raise await self._action_error(what, exc, mark) from exc
             except MissionRawError as exc:  # start / pause go through mission_raw
-                raise self._mission_error(what, exc) from exc
+                raise await self._mission_error(what, exc, mark) from exc
             except TimeoutError as exc:
                 raise LinkTimeout(f"{self.vehicle_id}: {what} got no answer within {self.timeouts.command_s:.0f} s; "
                                   "check the link", result="TIMEOUT") from exc
         raise AssertionError("unreachable")
 
-    def _action_error(self, what: str, exc: ActionError) -> LinkError:
+    async def _action_error(self, what: str, exc: ActionError, mark: float) -> LinkError:
         result = exc.result
         if result in (ActionResult.TIMEOUT, ActionResult.NO_SYSTEM, ActionResult.CONNECTION_ERROR):
             return LinkTimeout(f"{self.vehicle_id}: {what} was not answered ({result.name}); the vehicle may be "
                                "out of range; check the link and retry", result=result.name)
-        return CommandDenied(f"{self.vehicle_id}: the vehicle refused to {what} ({result.name}).{self._says()} "
+        return CommandDenied(f"{self.vehicle_id}: the vehicle refused to {what} ({result.name}).{await self._says(mark)} "
                              "Fix what it names (GPS fix, battery, mode, landed state) and retry", result=result.name)
 
     async def arm(self) -> None:
@@ -404,8 +353,73 @@ class Px4Link:
         await self._action_call(action.takeoff, "take off")
 
     async def start_mission(self) -> None:
+        """Switch to MISSION and see it in the heartbeat; retry while PX4 says Mission is "currently not
+        available" (re-arming when PX4 disarmed itself meanwhile), else raise with PX4's refusal."""
         plugin = self._require(self._mission)
-        await self._action_call(plugin.start_mission, "start the mission")
+        telemetry = self._require(self._telemetry)
+        was_armed = await self._latest(telemetry.armed, False)
+        was_mission = feeds.mode(await self._latest(telemetry.flight_mode, 0))["mode"] == "MISSION"
+        self._finished = False
+        deadline = time.monotonic() + self.timeouts.mode_s
+        while True:
+            mark = time.monotonic()
+            refusal: LinkError | None = None
+            try:
+                await self._action_call(plugin.start_mission, "start the mission")
+            except (CommandDenied, MissionRejected) as exc:
+                refusal = exc
+            retry = _NOT_AVAILABLE in self._texts_since(mark)
+            if refusal is None and not retry:
+                settle_s = self.timeouts.settle_s if was_mission else 0.0
+                retry = not await self._mission_mode_seen(telemetry, mark, was_armed, deadline, settle_s)
+                if not retry:
+                    return
+            texts = self._texts_since(mark)
+            if _NOT_AVAILABLE in texts and time.monotonic() < deadline:
+                log.info("%s: %s; retrying the start", self.vehicle_id, texts)
+                await asyncio.sleep(self.timeouts.busy_wait_s)
+                if was_armed and not await self._latest(telemetry.armed, True):
+                    log.warning("%s: PX4 disarmed itself while Mission was unavailable; arming again", self.vehicle_id)
+                    await self.arm()
+                continue
+            if refusal is not None:
+                raise refusal
+            raise await self._mode_not_seen(telemetry, mark)
+
+    async def _mission_mode_seen(self, telemetry: TelemetryAsync, mark: float, was_armed: bool,
+                                 deadline: float, settle_s: float) -> bool:
+        """MISSION mode (and armed, when it was) held ``settle_s`` with no "not available" since ``mark``
+        (``settle_s`` 0 when the mode was another before: the switch itself is the answer)."""
+        since = None
+        while time.monotonic() < deadline:
+            if _NOT_AVAILABLE in self._texts_since(mark) or _SELF_DISARMED in self._texts_since(mark):
+                return False
+            mode = feeds.mode(await self._latest(telemetry.flight_mode, 0))["mode"]
+            ok = mode == "MISSION" and (not was_armed or await self._latest(telemetry.armed, False))
+            now = time.monotonic()
+            since = (since or now) if ok else None
+            if since is not None and now - since >= settle_s:
+                return True
+            await asyncio.sleep(0.05)
+        return False
+
+    async def _mode_not_seen(self, telemetry: TelemetryAsync, mark: float) -> LinkError:
+        mode = feeds.mode(await self._latest(telemetry.flight_mode, 0))["mode"]
+        armed = await self._latest(telemetry.armed, False)
+        return CommandDenied(f"{self.vehicle_id}: the vehicle did not enter MISSION mode within "
+                             f"{self.timeouts.mode_s:.0f} s (it reports {mode}, {'armed' if armed else 'disarmed'})."
+                             f"{await self._says(mark)} Check the mission and the vehicle's messages, then start "
+                             "again", result="MODE_NOT_CONFIRMED")
+
+    def _texts_since(self, mark: float) -> str:
+        return " / ".join(t.text for t in self._texts.since(mark))
+
+    async def _latest(self, getter: Callable[[], Awaitable[Any]], default: Any) -> Any:
+        """MAVSDK's latest value of a telemetry topic (``default`` when it has none yet)."""
+        try:
+            return await asyncio.wait_for(getter(), 2.0)
+        except Exception:
+            return default
 
     async def pause(self) -> None:
         plugin = self._require(self._mission)
@@ -431,7 +445,7 @@ class Px4Link:
 
     # ------------------------------------------------------------------ telemetry
     async def states(self) -> AsyncIterator[VehicleState]:
-        """A :class:`VehicleState` per position update and per link / mode / arming / sprayer change.
+        """A :class:`VehicleState` per position update and per link / mode / arming / progress / sprayer change.
 
         ``sprayer_on`` is inferred (:meth:`sprayer_inferred`), not measured.
         """
@@ -440,8 +454,7 @@ class Px4Link:
         latest = await self._snapshot(telemetry)
         changes: asyncio.Queue[dict[str, Any]] = asyncio.Queue()
         plugins = {"telemetry": telemetry, "mission": mission, "system": self._system}
-        feeders = [asyncio.create_task(_feed(getattr(plugins[plugin], name)(), convert, changes))
-                   for plugin, name, convert in _FEEDS]
+        tasks = feeds.start_feeds(plugins, changes, self.vehicle_id)
         try:
             while True:
                 change = await changes.get()
@@ -450,23 +463,23 @@ class Px4Link:
                 switched = sprayer != latest.sprayer_on
                 if switched:
                     latest = replace(latest, sprayer_on=sprayer)
-                if switched or _EVENTS.intersection(change):
+                if switched or feeds.EVENTS.intersection(change):
                     yield latest
         finally:
-            for task in feeders:
+            for task in tasks:
                 task.cancel()
-            await asyncio.gather(*feeders, return_exceptions=True)
+            await asyncio.gather(*tasks, return_exceptions=True)
 
     async def _snapshot(self, telemetry: TelemetryAsync) -> VehicleState:
         """The latest values MAVSDK holds, so the first states are complete."""
         state = VehicleState(self.vehicle_id, "uav", time.time())
-        for name, convert in (("flight_mode", _mode), ("armed", _armed), ("battery", _battery)):
+        for name, convert in (("flight_mode", feeds.mode), ("armed", feeds.armed), ("battery", feeds.battery)):
             with contextlib.suppress(Exception):
                 state = replace(state, **convert(await asyncio.wait_for(getattr(telemetry, name)(), 2.0)))
         return state
 
     async def mission_progress(self) -> AsyncIterator[VehicleState]:
-        """Mission progress as states (``mission_current`` of ``mission_count``; equal when finished)."""
+        """Mission progress as states (``mission_current`` of ``mission_count``)."""
         mission = self._require(self._mission)
         async for progress in mission.subscribe_mission_progress():
             yield VehicleState(self.vehicle_id, "uav", time.time(), mission_current=progress.current,
@@ -475,44 +488,3 @@ class Px4Link:
     async def set_rate_position(self, rate_hz: float) -> None:
         telemetry = self._require(self._telemetry)
         await self._action_call(lambda: telemetry.set_rate_position(rate_hz), "set the position rate")
-
-
-def _position(p: Any) -> dict[str, Any]:
-    return {"lat_deg": p.latitude_deg, "lon_deg": p.longitude_deg, "alt_m": p.relative_altitude_m}
-
-
-def _mode(mode: Any) -> dict[str, Any]:
-    return {"mode": _MODE_NAMES.get(int(mode), str(mode))}
-
-
-def _armed(armed: Any) -> dict[str, Any]:
-    return {"armed": bool(armed)}
-
-
-def _battery(battery: Any) -> dict[str, Any]:
-    return {"battery_pct": battery.remaining_percent}
-
-
-def _attitude(a: Any) -> dict[str, Any]:
-    return {"roll_deg": a.roll_deg, "pitch_deg": a.pitch_deg, "heading_deg": a.yaw_deg % 360.0}
-
-
-#: (plugin, subscription, what a message changes in the VehicleState)
-_FEEDS: tuple[tuple[str, str, Callable[[Any], dict[str, Any]]], ...] = (
-    ("telemetry", "subscribe_position", _position),
-    ("telemetry", "subscribe_flight_mode", _mode),
-    ("telemetry", "subscribe_armed", _armed),
-    ("telemetry", "subscribe_battery", _battery),
-    ("telemetry", "subscribe_attitude_euler", _attitude),
-    ("telemetry", "subscribe_velocity_ned", lambda v: {"ground_speed_mps": math.hypot(v.north_m_s, v.east_m_s)}),
-    ("mission", "subscribe_mission_progress", lambda p: {"mission_current": p.current, "mission_count": p.total}),
-    ("system", "is_connected_state", lambda c: {"link_ok": bool(c)}),
-)
-#: Changes that yield a state at once (besides every position update).
-_EVENTS = frozenset({"lat_deg", "link_ok", "mode", "armed"})
-
-
-async def _feed(stream: AsyncIterator[Any], convert: Callable[[Any], dict[str, Any]],
-                out: asyncio.Queue[dict[str, Any]]) -> None:
-    async for message in stream:
-        out.put_nowait(convert(message))

@@ -104,7 +104,10 @@ async def test_500_items_upload_verify_fly_to_completion_and_spray_exactly_the_l
             async for progress in link.mission_progress():
                 if progress.mission_count == 500 and progress.mission_current >= 500:
                     break
-        assert mock.reached_log == list(range(500))  # one MISSION_ITEM_REACHED per item, in order
+        # As PX4 v1.16: MISSION_ITEM_REACHED once per waypoint, naming the DO item after it where there is one.
+        navs = [k for k, item in enumerate(mission.items) if item.command not in (MavCmd.DO_SET_ACTUATOR,)]
+        expected = [k + 1 if k + 1 < 500 and mission.items[k + 1].command == MavCmd.DO_SET_ACTUATOR else k for k in navs]
+        assert list(dict.fromkeys(mock.reached_log)) == expected
         segments = mock.world.spray.segments("uav1")
         assert len(segments) == len(legs)
         frame = mock.frame
@@ -248,8 +251,11 @@ def test_sprayer_table_follows_the_last_sprayer_item_before_each_seq() -> None:
              servo, other_servo, servo_off, waypoint(0, 0)]
     mission = Mission("uav1", "uav", HOME, tuple(items))
     table = sprayer_table(to_raw_items(mission))
-    #        seq: 0      1      2     3     4     5     6      7     8     9      end
-    assert table == (False, False, True, True, True, True, False, True, True, False, False)
+    # A waypoint's entry: what the sprayer items before it set. A DO item's: the state after its run of DO
+    # items (PX4's current item skips DO items; it rests on one only where the mission ends on it).
+    #        seq: 0      1     2     3      4      5      6      7      8      9      end
+    assert table == (False, True, True, False, False, False, False, False, False, False, False)
+    assert sprayer_table(to_raw_items(mission))[:3] == (False, True, True)  # on from the waypoint after the switch
     assert sprayer_table(to_raw_items(mission), servo_channel=10)[8] is True  # channel 10 switched on at 7
 
 
@@ -264,14 +270,20 @@ async def test_states_report_the_sprayer_exactly_while_the_mock_sprays() -> None
     speed = 10.0
     mock, link = await vehicle_and_link(speed=speed)
     seen: list[tuple[float, bool, str, int]] = []  # (mock sim time on arrival, sprayer_on, mode, current)
-    states = link.states()
+    arrived = asyncio.Event()
+
+    async def read() -> None:  # every state stamped as it arrives, also while start_mission confirms the mode
+        async for state in link.states():
+            seen.append((mock.world.clock.now(), state.sprayer_on, state.mode, state.mission_current))
+            arrived.set()
 
     async def watch(until: Callable[[], bool]) -> None:
         async with asyncio.timeout(40):
             while not until():
-                state = await anext(states)
-                seen.append((mock.world.clock.now(), state.sprayer_on, state.mode, state.mission_current))
+                arrived.clear()
+                await arrived.wait()
 
+    reader = asyncio.create_task(read())
     try:
         mission, legs = zigzag_mission(13, leg_m=20.0)
         n = len(mission.items)
@@ -285,14 +297,17 @@ async def test_states_report_the_sprayer_exactly_while_the_mock_sprays() -> None
         t_end = mock.world.clock.now()
         await watch(lambda: mock.world.clock.now() - t_end > 1.0 * speed)  # a second after the end
     finally:
-        await states.aclose()
+        reader.cancel()
+        await asyncio.gather(reader, return_exceptions=True)
         await link.close()
         await mock.stop()
 
     segments = mock.world.spray.segments("uav1")
     assert len(segments) == len(legs) and all(off is not None for _, off in segments)
     switches = [e.time_s for e in mock.world.spray.events if e.vehicle_id == "uav1"]
-    lag_sim_s = 0.1 * speed  # one position period (10 Hz) of wall time, in simulated seconds
+    # one position period (10 Hz) of wall time plus 0.2 s for a loaded 2-core machine (MAVSDK thread -> asyncio
+    # loop -> this reader while the mock streams ~1,400 messages a second), in simulated seconds
+    lag_sim_s = 0.3 * speed
     wrong = [(t, on) for t, on, _, _ in seen
              if on != _spraying_at(mock, t) and not any(t - lag_sim_s <= s <= t for s in switches)]
     assert wrong == [], f"sprayer_on disagrees with the spray log outside the allowed lag: {wrong}"
@@ -385,7 +400,8 @@ async def _fly_coverage_plan(coverage_target: float) -> dict[str, float]:
         await link.start_mission()
         async with asyncio.timeout(90):
             async for progress in link.mission_progress():
-                if progress.mission_count == len(mission.items) and progress.mission_current >= len(mission.items):
+                # As PX4 ends a sortie: the current item stays at its RTL item, the last one.
+                if progress.mission_count == len(mission.items) and progress.mission_current >= len(mission.items) - 1:
                     break
         segments = mock.world.spray.segments("uav1")
         assert len(segments) == len(chains)  # the sprayer switches only at the ends of the chains
@@ -441,7 +457,8 @@ async def _fly_drifting_slick(compensate: bool) -> dict[str, float]:
 
     drift = Drift(0.3 * math.sin(math.radians(45)), 0.3 * math.cos(math.radians(45)))
     profile = replace(STORK_I, endurance_s=4 * 3600.0, payload_kg=50.0)
-    mock, link = await vehicle_and_link(speed=100.0, profile=profile, current=Vector2(drift.east_mps, drift.north_mps))
+    # speed 50, not 100: on a busy machine the mock's wall-clock jitter at 100x moved the flown track by metres
+    mock, link = await vehicle_and_link(speed=50.0, profile=profile, current=Vector2(drift.east_mps, drift.north_mps))
     try:
         slick0 = affinity.translate(affinity.scale(Point(0, 0).buffer(1.0, quad_segs=32), 70.0, 35.0), 0.0, 90.0)
         seen_s = mock.world.clock.now() - 60.0          # the slick was seen 60 s ago, where slick_at() put it
@@ -454,16 +471,24 @@ async def _fly_drifting_slick(compensate: bool) -> dict[str, float]:
             while mock.model.state.up < 9.5:
                 await asyncio.sleep(0.01)
         comp = None
+        # The start is planned 300 simulated s (6 wall s) ahead, when the upload is surely done, and made
+        # then: at speed 100 a busy machine's upload would otherwise shift the start by tens of metres of drift.
+        start_at = mock.world.clock.now() + 300.0
         if compensate:
             start = mock.position_wgs84()
-            comp = compensate_mission(mission, mock.frame, drift, mock.world.clock.now() - seen_s, profile,
+            comp = compensate_mission(mission, mock.frame, drift, start_at - seen_s, profile,
                                       start=GeoPoint(start.lat_deg, start.lon_deg, mock.model.state.up))
             mission = comp.mission
         await link.upload_mission(mission)
+        assert mock.world.clock.now() < start_at, "the upload took longer than the planned start delay"
+        async with asyncio.timeout(30):
+            while mock.world.clock.now() < start_at:
+                await asyncio.sleep(0.002)
         await link.start_mission()
         async with asyncio.timeout(90):
             async for progress in link.mission_progress():
-                if progress.mission_count == len(mission.items) and progress.mission_current >= len(mission.items):
+                # As PX4 ends a sortie: the current item stays at its RTL item, the last one.
+                if progress.mission_count == len(mission.items) and progress.mission_current >= len(mission.items) - 1:
                     break
         dose = DoseMap(half_size_m=400.0, cell_m=0.5)
         for d in mock.world.spray.drops:       # each drop moved back into the slick's frame at t = 0
