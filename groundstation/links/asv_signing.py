@@ -248,3 +248,15 @@ async def install_key(link: AsvLink, key: bytes, timeout_s: float = 5.0) -> None
             mav.start_signing(key, link.config.signing_link_id)
     raise LinkTimeout(f"{link.vehicle_id} sent no heartbeat signed with the new key within {timeout_s:g} s of "
                       "SETUP_SIGNING: send it over the vehicle's USB / SERIAL0 link, disarmed", result="TIMEOUT")
+
+
+def signing_options(key_hex: str | None, key_file: str | None) -> dict[str, Any]:
+    """``AsvLinkConfig`` fields from a vehicle's ``signing_key`` / ``signing_key_file`` (state kept beside the file)."""
+    key = load_signing_key(key_hex, key_file)
+    if key is None:
+        return {}
+    state = f"{Path(key_file).expanduser()}.state.json" if key_file else None
+    if state is None:
+        log.warning("signing_key given inline: the signing timestamps are not kept across restarts (a packet "
+                    "recorded before a restart could be replayed once after it); use signing_key_file")
+    return {"signing_key": key, "signing_state_file": state}

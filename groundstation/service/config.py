@@ -67,6 +67,10 @@ class VehicleConfig:
     home_lon_deg: float | None = None
     sprinkler_aim_channel: int | None = None   # ASV: servo aiming the sprinkler (DO_SET_SERVO per leg)
     pump_channel: int | None = None            # ASV: servo switching the pump (on at the loop, off at the end)
+    #: ASV: MAVLink 2 signing key, 64 hex digits, or a file holding it (the signing timestamps are then kept
+    #: next to it in FILE.state.json, for replay protection across restarts). Not both.
+    signing_key: str | None = None
+    signing_key_file: str | None = None
 
 
 @dataclass(frozen=True)

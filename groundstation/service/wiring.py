@@ -27,12 +27,16 @@ def make_link(vehicle: VehicleConfig) -> Any:
 
         return Px4Link(vehicle.vehicle_id, vehicle.url or "udpin://0.0.0.0:14540")
     from groundstation.links.asv import AsvLink, AsvLinkConfig
+    from groundstation.links.asv_signing import signing_options
 
     url = vehicle.url or "udpin:0.0.0.0:14541"
     scheme, _, rest = url.partition(":")
     rest = rest.lstrip("/")
+    extra = signing_options(vehicle.signing_key, vehicle.signing_key_file)
+    if vehicle.pump_channel is not None:
+        extra["pump_servo"] = vehicle.pump_channel
     if scheme == "udpin":
-        return AsvLink(vehicle.vehicle_id, AsvLinkConfig(listen=_host_port(rest, url)))
+        return AsvLink(vehicle.vehicle_id, AsvLinkConfig(listen=_host_port(rest, url), **extra))
     if scheme == "udpout":
-        return AsvLink(vehicle.vehicle_id, AsvLinkConfig(listen=("0.0.0.0", 0), remote=_host_port(rest, url)))
+        return AsvLink(vehicle.vehicle_id, AsvLinkConfig(listen=("0.0.0.0", 0), remote=_host_port(rest, url), **extra))
     raise InputError(f"ASV URL {url!r}: use udpin:HOST:PORT (listen) or udpout:HOST:PORT (send to the boat)")

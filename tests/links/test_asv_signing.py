@@ -280,3 +280,24 @@ def test_signing_key_from_hex_or_file(tmp_path: Path) -> None:
         load_signing_key(None, tmp_path / "missing")
     with pytest.raises(InputError, match="not both"):
         load_signing_key(hexkey, tmp_path / "k")
+
+
+async def test_the_service_config_gives_the_link_its_key_and_keeps_its_timestamps(tmp_path: Path) -> None:
+    from groundstation.service.config import load_config
+    from groundstation.service.wiring import make_link
+
+    (tmp_path / "asv1.key").write_text(KEY.hex())
+    (tmp_path / "gs.toml").write_text(f'[[vehicles]]\nvehicle_id = "asv1"\nkind = "asv"\nurl = "udpin:127.0.0.1:0"\n'
+                                      f'signing_key_file = "{tmp_path / "asv1.key"}"\n')
+    link = make_link(load_config(tmp_path / "gs.toml", env={}).vehicles[0])
+    address = await link.open()
+    async with MockASV(target=address, home=HOME, signing_key=KEY) as mock:
+        try:
+            await link.connect(timeout_s=5)
+            await link.upload_mission(grid_mission(3))
+            stats = link.signing_stats
+        finally:
+            await link.close()
+        assert len(mock.mission) == 3
+    assert stats["good"] > 0
+    assert (tmp_path / "asv1.key.state.json").exists()
