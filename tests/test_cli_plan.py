@@ -63,20 +63,38 @@ def test_every_scenario_plans_end_to_end(tmp_path: Path, name: str) -> None:
 
 def test_parameters_reach_the_files(tmp_path: Path) -> None:
     result = groundstation("plan", str(MISSIONS / "u-shape.geojson"), "--out", str(tmp_path),
-                           "--uav-method", "layers", "--swath-width-m", "12", "--sprayer-command", "servo",
-                           "--sprayer-channel", "7", "--sprinkler-servo", "5", "--payload-kg", "50",
+                           "--uav-method", "layers", "--swath-width-m", "12", "--sprayer-command", "actuator",
+                           "--sprinkler-servo", "5", "--payload-kg", "50",
                            "--uav-home", "41.1770,-8.7160", "--border-offset-m", "15")
     assert result.returncode == 0, result.stderr
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["uav"][0]["method"] == "layers" and report["uav"][0]["swath_width_m"] == 12.0
     mission = read_qgc_plan(tmp_path / "uav.plan")
     assert mission.home.lat_deg == pytest.approx(41.1770) and mission.home.lon_deg == pytest.approx(-8.7160)
-    servo = [i for i in mission.items if i.command == MavCmd.DO_SET_SERVO]
-    assert servo and {i.param1 for i in servo} == {7.0}
-    assert not any(i.command == MavCmd.DO_SET_ACTUATOR for i in mission.items)
+    actuator = [i for i in mission.items if i.command == MavCmd.DO_SET_ACTUATOR]
+    assert actuator and {i.param1 for i in actuator} == {0.0, 1.0} and all(i.frame == 2 for i in actuator)
+    assert not any(i.command == MavCmd.DO_SET_SERVO for i in mission.items)  # PX4 v1.16 refuses it
+    launch = report["launch_points"]
+    assert launch["uav_home"]["source"] == "given"
+    assert (launch["uav_home"]["lat_deg"], launch["uav_home"]["lon_deg"]) == pytest.approx((41.1770, -8.7160), abs=1e-9)
     rows = (tmp_path / "asv.waypoints").read_text().splitlines()[2:]
     assert any(r.split("\t")[3] == "183" and r.split("\t")[4].startswith("5.") for r in rows)
     assert report["asv"][0]["metrics"]["waypoint_offset_error_mean_m"] <= 1.5
+
+
+def test_report_gives_the_wgs84_launch_points_used_when_defaulted(tmp_path: Path) -> None:
+    result = groundstation("plan", str(MISSIONS / "thesis-blob.geojson"), "--out", str(tmp_path))
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["parameters"]["uav_home"] is None  # the input: not given
+    launch = report["launch_points"]
+    home = read_qgc_plan(tmp_path / "uav.plan").home
+    assert launch["uav_home"]["source"].startswith("150 m south")
+    assert (launch["uav_home"]["lat_deg"], launch["uav_home"]["lon_deg"]) == pytest.approx(
+        (home.lat_deg, home.lon_deg), abs=1e-7)
+    assert launch["uav_home"]["north_m"] < 0 and math.isfinite(launch["asv_start"]["lat_deg"])
+    south = json.loads((tmp_path / "report.json").read_text())["spill"]["frame"]["lat0_deg"]
+    assert launch["uav_home"]["lat_deg"] < south
 
 
 def test_drift_moves_the_missions_and_keeps_the_plan_as_seen(tmp_path: Path) -> None:
@@ -139,7 +157,8 @@ def test_help_states_the_defaults() -> None:
     assert result.returncode == 0
     text = " ".join(result.stdout.split())
     for phrase in ("--uav-home", "150 m south", "--asv-start", "(default: boustrophedon)", "(default: 10.0)",
-                   "--compare", "(default: actuator)"):
+                   "--compare", "(default: actuator)", "PX4 flies it only up to the first RTL, where it lands and "
+                   "disarms", "upload and fly these one by one", "the WGS84 launch points used"):
         assert phrase in text
 
 
@@ -163,6 +182,8 @@ def _write(path: Path, text: str) -> Path:
     ("good", ["--drift-mps", "0.1,0", "--current-mps", "0.1,0"], "either --drift-mps or"),
     ("good", ["--drift-mps", "0.1,0", "--outline-age-min", "-5"], "--outline-age-min -5.0 must be >= 0"),
     ("good", ["--drift-mps", "3,0"], "cannot follow the slick"),
+    ("good", ["--sprayer-command", "servo"], r"--sprayer-command servo: PX4 v1.16 refuses DO_SET_SERVO \(183\) as a "
+                                             r"mission item .*DO_SET_ACTUATOR \(187\).*--sprayer-command actuator"),
 ])
 def test_bad_input_exits_2_with_one_clear_line(tmp_path: Path, case: str, extra: list[str], match: str) -> None:
     files = {

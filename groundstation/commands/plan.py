@@ -1,9 +1,12 @@
 """``groundstation plan SPILL --out DIR``: plan the UAV coverage and the ASV loop of a slick and write
 the files an operator uploads and reads (see docs/plan.md).
 
-Writes ``DIR/uav.plan`` (every sortie, QGroundControl), ``DIR/sorties/NN.plan`` (each sortie alone),
+Writes ``DIR/uav.plan`` (every sortie in one file, for inspection and QGroundControl: PX4 flies it only up to
+its first RTL, where it lands and disarms), ``DIR/sorties/NN.plan`` (each sortie alone: what is flown),
 ``DIR/asv.waypoints`` (QGC WPL 110), ``DIR/plan.geojson`` and ``DIR/plan.kml`` (WGS84),
-``DIR/report.json`` (parameters and every metric per vehicle) and ``DIR/plan.png``.
+``DIR/report.json`` (parameters, the WGS84 launch points used, every metric per vehicle) and ``DIR/plan.png``.
+The UAV is a PX4 autopilot: its sprayer is switched with DO_SET_ACTUATOR; DO_SET_SERVO is refused here,
+as PX4 v1.16 refuses it (see :data:`~groundstation.planning.missions.PX4_SPRAYER_COMMANDS`).
 """
 
 from __future__ import annotations
@@ -55,10 +58,12 @@ class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action) or ""
 
 
-DESCRIPTION = ("Plan the UAV spray coverage and the ASV border loop of a slick and write DIR/uav.plan (all sorties, "
-               "QGroundControl), DIR/sorties/NN.plan (one per sortie), DIR/asv.waypoints (QGC WPL 110), "
-               "DIR/plan.geojson + plan.kml (WGS84), DIR/report.json (parameters, metrics per vehicle) and "
-               "DIR/plan.png. Options marked 'profile' default to the --vehicles file (STORK I / ROAZ II).")
+DESCRIPTION = ("Plan the UAV spray coverage and the ASV border loop of a slick and write DIR/uav.plan (every sortie "
+               "in one file, for inspection and QGroundControl: PX4 flies it only up to the first RTL, where it "
+               "lands and disarms), DIR/sorties/NN.plan (one per sortie: upload and fly these one by one), "
+               "DIR/asv.waypoints (QGC WPL 110), DIR/plan.geojson + plan.kml (WGS84), DIR/report.json "
+               "(parameters, the WGS84 launch points used, metrics per vehicle) and DIR/plan.png. Options marked "
+               "'profile' default to the --vehicles file (STORK I / ROAZ II).")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -89,8 +94,10 @@ def _uav_arguments(g: argparse._ArgumentGroup) -> None:
                    help="nozzle dispersion angle theta; swath L = sqrt(2) H tan(theta) (eq. 4.1-4.2)")
     g.add_argument("--swath-width-m", type=float, default=None, help="swath L directly (overrides H and theta)")
     g.add_argument("--sprayer-command", choices=("actuator", "servo"), default="actuator",
-                   help="actuator = MAV_CMD_DO_SET_ACTUATOR (187) param1 1/0; servo = DO_SET_SERVO (183)")
-    g.add_argument("--sprayer-channel", type=int, default=9, help="servo output for --sprayer-command servo")
+                   help="actuator = MAV_CMD_DO_SET_ACTUATOR (187) param1 1/0, actuator set 1 (PX4: 'Peripheral via "
+                        "Actuator Set 1'); servo = DO_SET_SERVO (183), refused: PX4 v1.16 refuses it")
+    g.add_argument("--sprayer-channel", type=int, default=9, help="servo output for --sprayer-command servo "
+                   "(not for PX4)")
     g.add_argument("--application-rate-kg-ha", type=float, default=5.0, help="powder per hectare of oil")
     g.add_argument("--coverage-target", type=float, default=1.0, metavar="FRACTION",
                    help="boustrophedon: let the legs stop short of the tips down to this covered fraction of the "
@@ -162,6 +169,11 @@ def check_arguments(args: argparse.Namespace) -> None:
         raise InputError(f"--nozzle-half-angle-deg {args.nozzle_half_angle_deg} must be below 90 degrees")
     if args.tangential_force < 0:
         raise InputError(f"--tangential-force {args.tangential_force} must be >= 0")
+    from groundstation.planning.missions import px4_sprayer_problem
+
+    if (problem := px4_sprayer_problem(args.sprayer_command)) is not None:
+        raise InputError(f"--sprayer-command {args.sprayer_command}: {problem} (--sprayer-command actuator, "
+                         "the default)")
     if args.sprinkler_servo is not None and args.sprinkler_servo < 1:
         raise InputError(f"--sprinkler-servo {args.sprinkler_servo} is not a servo output; give a channel >= 1")
     _drift(args)
@@ -342,6 +354,18 @@ def build_report(plan: Plan, args: argparse.Namespace, uav: VehicleProfile, asv:
     return _jsonable(report)
 
 
+def launch_points(spill: Spill, args: argparse.Namespace, uav_home: tuple[float, float],
+                  asv_start: tuple[float, float]) -> dict[str, Any]:
+    """The WGS84 points the plan used (given, or the default south of the slick), for report.json."""
+    default = f"{DEFAULT_STANDOFF_M:.0f} m south of the slick's southern edge (default)"
+    points = {}
+    for name, enu, given in (("uav_home", uav_home, args.uav_home), ("asv_start", asv_start, args.asv_start)):
+        where = _geopoint(spill.frame, enu)
+        points[name] = {"lat_deg": where.lat_deg, "lon_deg": where.lon_deg, "east_m": enu[0], "north_m": enu[1],
+                        "source": "given" if given is not None else default}
+    return points
+
+
 def _uav_report(coverage: Any) -> dict[str, Any]:
     sorties = [{"sortie": k + 1, "waypoints": len(s.waypoints), "product_kg": s.product_kg,
                 "duration_s": s.duration_s, "length_m": s.length_m} for k, s in enumerate(coverage.sorties)]
@@ -427,6 +451,7 @@ def run(args: argparse.Namespace) -> int:
     files["figure"] = str(plan_figure(plan, out / "plan.png"))
     compare = _compare(spill, asv, border, asv_start) if args.compare else None
     report = build_report(plan, args, uav, asv, files, messages, compare)
+    report["launch_points"] = launch_points(spill, args, uav_home, asv_start)
     report["drift"] = _jsonable({**drift.to_dict(), "outline_age_s": args.outline_age_min * 60.0,
                                  "start_in_s": args.start_in_min * 60.0, "refill_s": args.refill_min * 60.0,
                                  "asv_spacing_m": border.spacing_m, "missions": moves})

@@ -3,8 +3,9 @@
 UAV (PX4): ``NAV_WAYPOINT`` (16) items in frame 6 (``GLOBAL_RELATIVE_ALT_INT``) with lat/lon/alt
 in param5/6/7; the sprayer is switched with a DO item right after the waypoint where its state
 changes: ``DO_SET_ACTUATOR`` (187, param1 = 1 on / 0 off, other params NaN) or ``DO_SET_SERVO``
-(183, param1 = channel, param2 = PWM). DO items always carry frame 2 (``MISSION``): PX4 rejects
-the whole upload when a DO item has a global frame. Each sortie ends with the sprayer off and
+(183, param1 = channel, param2 = PWM; not for PX4 v1.16, which refuses it as a mission item and as a
+command: :func:`px4_sprayer_problem`). DO items always carry frame 2 (``MISSION``): PX4 rejects the
+whole upload when a DO item has a global frame. Each sortie ends with the sprayer off and
 ``NAV_RETURN_TO_LAUNCH`` (20, frame 2).
 
 ASV: ``NAV_WAYPOINT`` items around the loop in frame 3 (``GLOBAL_RELATIVE_ALT``, the convention of
@@ -28,6 +29,18 @@ from groundstation.model import (
 )
 
 SprayerCommand = Literal["actuator", "servo"]
+#: The sprayer commands PX4 v1.16 accepts in a mission (checked on PX4 v1.16 SITL: DO_SET_SERVO is UNSUPPORTED
+#: as a mission item, so the whole upload is refused, and as a command).
+PX4_SPRAYER_COMMANDS: frozenset[str] = frozenset({"actuator"})
+
+
+def px4_sprayer_problem(command: str) -> str | None:
+    """Why a PX4 UAV cannot fly missions with this sprayer command (what to do instead), or None."""
+    if command in PX4_SPRAYER_COMMANDS:
+        return None
+    return ("PX4 v1.16 refuses DO_SET_SERVO (183) as a mission item (the whole upload is refused) and as a "
+            "command; switch the sprayer with DO_SET_ACTUATOR (187) instead, its output set to 'Peripheral via "
+            "Actuator Set 1' in PX4")
 
 #: MAV_CMD numbers of navigation commands (those whose param5-7 are a position).
 NAV_COMMANDS = frozenset({MavCmd.NAV_WAYPOINT, MavCmd.NAV_TAKEOFF, MavCmd.NAV_LAND})
