@@ -9,7 +9,9 @@ Seen on the real autopilot (../shared/ardupilot-sitl, docs/vehicles-asv.md has t
 * DO_SET_SERVO on a channel with a function (or above 16) is refused:
   ACK FAILED + "ServoRelayEvent: Channel N is already in use".
 * ``SETUP_SIGNING`` while disarmed installs the key (no ACK); armed: "ERROR: Won't setup signing
-  when armed". An all-zero key turns signing off.
+  when armed". An all-zero key turns signing off. A key set that way leaves the mock taking unsigned
+  packets too (ArduPilot's SERIAL0); a key given at start (``signing_key=``) makes it refuse them
+  (ArduPilot's other ports).
 * ``SYSTEM_TIME`` from the vehicle's clock, which may run ahead of the wall clock (``clock_ahead_s``,
   as SITL under ``--speed``); the vehicle signs with that clock.
 * GCS failsafe: with ``FS_GCS_ENABLE`` 1, no heartbeat from ``SYSID_MYGCS`` for ``FS_GCS_TIMEOUT``
@@ -103,10 +105,14 @@ class ArduPilotExtras:
             self.boat._statustext("ERROR: Won't setup signing when armed", mavlink.MAV_SEVERITY_WARNING)
             return
         key = bytes(msg.secret_key)
+        mav = self.boat.endpoint.mav
         if not any(key) and msg.initial_timestamp == 0:
-            self.boat.endpoint.mav.stop_signing()
+            mav.stop_signing()
             return
+        was_unsigned = mav.signing.secret_key is None
         self.start_signing(key, int(msg.initial_timestamp))
+        if was_unsigned:      # the port the key came in by keeps taking unsigned packets: ArduPilot's SERIAL0
+            mav.signing.allow_unsigned_callback = lambda _mav, _msg_id: True
 
     def on_heartbeat(self, msg: Any) -> None:
         if msg.get_srcSystem() == int(self.params["SYSID_MYGCS"]) and msg.type == mavlink.MAV_TYPE_GCS:
