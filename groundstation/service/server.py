@@ -1,9 +1,14 @@
-"""Run the app under uvicorn inside the current event loop (for ``serve``, the demo and tests)."""
+"""Run the app under uvicorn inside the current event loop (for ``serve``, the demo and tests).
+
+Uvicorn's access and connection lines drop the query string (:class:`DropQueryStrings`): a
+token or anything else put in a URL never reaches the log.
+"""
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 import socket
 from collections.abc import AsyncIterator, Coroutine
 from dataclasses import dataclass
@@ -27,6 +32,29 @@ def run_fast(main: Coroutine[Any, Any, T]) -> T:
         return runner.run(main)
 
 
+class DropQueryStrings(logging.Filter):
+    """Cut ``?...`` from the request paths in uvicorn's log records (``"GET /api/x?token=..." 200``)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if isinstance(record.args, tuple):
+            record.args = tuple(_path_only(a) for a in record.args)
+        return True
+
+
+def _path_only(value: Any) -> Any:
+    if isinstance(value, str) and value.startswith("/") and "?" in value:
+        return value.partition("?")[0]
+    return value
+
+
+def drop_query_strings_from_logs() -> None:
+    """Install :class:`DropQueryStrings` on uvicorn's loggers (once)."""
+    for name in ("uvicorn.access", "uvicorn.error"):
+        logger = logging.getLogger(name)
+        if not any(isinstance(f, DropQueryStrings) for f in logger.filters):
+            logger.addFilter(DropQueryStrings())
+
+
 @dataclass(frozen=True)
 class RunningServer:
     host: str
@@ -48,6 +76,7 @@ async def running(app: FastAPI, host: str = "127.0.0.1", port: int = 0, log_leve
     """Start uvicorn on ``host:port`` (0 = a free port), yield once it listens, stop it on exit."""
     config = uvicorn.Config(app, host=host, port=port, log_level=log_level, lifespan="on",
                             ws="websockets-sansio", timeout_graceful_shutdown=3, backlog=1024)
+    drop_query_strings_from_logs()   # after Config: it (re)configures logging
     server = uvicorn.Server(config)
     task = asyncio.create_task(server.serve(), name="uvicorn")
     deadline = asyncio.get_running_loop().time() + start_timeout_s

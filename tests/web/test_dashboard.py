@@ -75,7 +75,9 @@ def assert_clean(watch: Any) -> None:
     assert watch.outside == [], f"requests left 127.0.0.1: {watch.outside}"
     assert watch.page_errors == [], f"page errors: {watch.page_errors}"
     assert watch.console_errors == [], f"console errors: {watch.console_errors}"
-    assert any("/api/ws?token=" in url for url in watch.requests), "the page never opened the WebSocket"
+    assert any(url.endswith("/api/ws") for url in watch.requests), "the page never opened the WebSocket"
+    # the token travels in headers and the WebSocket's first message, never in an API URL (URLs are logged)
+    assert not [url for url in watch.requests if "/api/" in url and "token=" in url], watch.requests
 
 
 def open_dashboard(page: Any, system: Any) -> None:

@@ -2,7 +2,7 @@
 //
 // The token comes from `?token=` once (then removed from the address bar) or from the
 // operator; it is kept in sessionStorage, sent as `Authorization: Bearer` on every
-// request and as the `token` query parameter of the WebSocket.
+// request and as the first message of the WebSocket (never in a URL: URLs are logged).
 
 const TOKEN_KEY = "groundstation.token";
 
@@ -119,18 +119,23 @@ export class LiveSocket {
       this.ws.close();
     }
     const scheme = location.protocol === "https:" ? "wss:" : "ws:";
-    const ws = new WebSocket(`${scheme}//${location.host}/api/ws?token=${encodeURIComponent(token)}`);
+    // The token goes in the first message, never in the URL (URLs end up in logs).
+    const ws = new WebSocket(`${scheme}//${location.host}/api/ws`);
     this.ws = ws;
-    ws.onopen = () => {
-      this.delayMs = 500;
-      this.onStatus("open");
-    };
+    let greeted = false;
+    ws.onopen = () => ws.send(JSON.stringify({ token }));
     ws.onmessage = (event) => {
       let message;
       try {
         message = JSON.parse(event.data);
       } catch {
         return;
+      }
+      if (!greeted) {
+        // the service's "hello" comes only once the token is accepted
+        greeted = true;
+        this.delayMs = 500;
+        this.onStatus("open");
       }
       if (message && message.type) this.onMessage(message);
     };

@@ -202,8 +202,10 @@ export class EventLog {
 
 /**
  * The camera view: the MJPEG stream (the default: the service holds the request until the
- * first frame, so an absent camera is not an error) or a snapshot of latest.jpg every
- * `periodMs`. `hasFrame` turns true once a frame has been shown.
+ * first frame of a configured camera) or a snapshot of latest.jpg every `periodMs`. Without a
+ * camera (health says none is configured and no frame came) the stream is not opened (the
+ * service would answer 503): the view says so and asks health again every `periodMs` x 5.
+ * `hasFrame` turns true once a frame has been shown.
  */
 export class CameraView {
   constructor(img, caption, liveBox, periodMs = 1000) {
@@ -217,9 +219,14 @@ export class CameraView {
     liveBox.addEventListener("change", () => this.start());
   }
 
-  start() {
+  async start() {
     clearTimeout(this.timer);
     if (this.liveBox.checked) {
+      if (!(await this._hasCamera())) {
+        this._none("No camera is configured in the service.");
+        this.timer = setTimeout(() => this.start(), this.periodMs * 5);
+        return;
+      }
       if (this.url) URL.revokeObjectURL(this.url);
       this.url = null;
       this.img.onerror = () => this._none("The live stream is not available.");
@@ -231,6 +238,16 @@ export class CameraView {
     this.img.onload = null;
     this.img.onerror = null;
     this._snapshot();
+  }
+
+  async _hasCamera() {
+    try {
+      const response = await fetch("/api/health", { cache: "no-store" });
+      const camera = response.ok ? (await response.json()).camera : null;
+      return !camera || camera.configured || camera.frames > 0;
+    } catch {
+      return true; // the stream's own error says what is wrong
+    }
   }
 
   _none(text) {

@@ -15,4 +15,5 @@ async def health(request: Request) -> JSONResponse:
     from groundstation.service.app import VERSION
 
     return reply({"status": "ok", "version": VERSION, "vehicles": s.fleet.link_summary(),
-                  "websocket_clients": s.bus.subscribers})
+                  "websocket_clients": s.bus.subscribers,
+                  "camera": {"configured": s.camera.configured, "frames": s.camera.frame_count}})

@@ -1,0 +1,135 @@
+"""A bounded schemathesis run against the real app on a real uvicorn (loopback, real SQLite).
+
+Every operation of the OpenAPI schema gets generated requests, valid and invalid (both generation
+modes), all sent with the token so they reach the routes: the run must find no 5xx, no answer
+outside the declared statuses, content types and response schemas. Bounded for CI: a fixed number
+of examples per operation, a few seconds each (``FUZZ_EXAMPLES`` raises it for a longer hunt).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+
+schemathesis = pytest.importorskip("schemathesis", reason="schemathesis is a test dependency (pip install .[test])")
+from hypothesis import HealthCheck, Phase, given, settings  # noqa: E402
+from hypothesis.errors import Unsatisfiable  # noqa: E402
+from schemathesis import checks as st_checks  # noqa: E402
+from schemathesis.generation.modes import GenerationMode  # noqa: E402
+from schemathesis.specs.openapi import checks as oas_checks  # noqa: E402
+
+from service_kit import TOKEN  # noqa: E402
+
+from groundstation.service.app import build_services, create_app  # noqa: E402
+from groundstation.service.config import config_from_mapping  # noqa: E402
+from groundstation.service.server import running  # noqa: E402
+
+pytestmark = pytest.mark.timeout(240)
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "15"))
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+SCENARIO = Path(__file__).resolve().parents[3] / "shared" / "scenarios" / "thesis-blob.geojson"
+
+
+class ServiceThread:
+    """The service in a thread of its own (its own event loop), so the synchronous fuzzer can call it."""
+
+    def __init__(self, data_dir: Path) -> None:
+        self.data_dir = data_dir
+        self.url = ""
+        self._ready = threading.Event()
+        self._stop: asyncio.Event | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="fuzzed-service", daemon=True)
+
+    def __enter__(self) -> ServiceThread:
+        self._thread.start()
+        if not self._ready.wait(60) or self._error is not None:
+            raise RuntimeError(f"the service did not start: {self._error}")
+        return self
+
+    def __exit__(self, *_: Any) -> None:
+        if self._loop is not None and self._stop is not None:
+            self._loop.call_soon_threadsafe(self._stop.set)
+        self._thread.join(60)
+
+    def _run(self) -> None:
+        try:
+            asyncio.run(self._serve())
+        except BaseException as exc:  # reported to the test through __enter__
+            self._error = exc
+            self._ready.set()
+
+    async def _serve(self) -> None:
+        self._loop = asyncio.get_running_loop()
+        self._stop = asyncio.Event()
+        config = config_from_mapping({"data_dir": self.data_dir, "token": TOKEN, "static_dir": None})
+        async with running(create_app(build_services(config, env={}))) as server:
+            self.url = server.url
+            self._ready.set()
+            await self._stop.wait()
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServiceThread]:
+    with ServiceThread(tmp_path_factory.mktemp("fuzz") / "data") as svc:
+        if SCENARIO.exists():   # a real spill, so the generated ids meet a record now and then
+            r = httpx.post(svc.url + "/api/spills", json=json.loads(SCENARIO.read_text()), headers=AUTH, timeout=30)
+            assert r.status_code == 201, r.text
+        yield svc
+
+
+#: No 5xx; only declared statuses, content types and headers; bodies that match their schemas.
+CHECKS = [st_checks.not_a_server_error, oas_checks.status_code_conformance, oas_checks.content_type_conformance,
+          oas_checks.response_headers_conformance, oas_checks.response_schema_conformance]
+
+
+def _expected_5xx(case: Any, response: Any) -> list[Any]:
+    """The one 5xx that is the truth: the MJPEG stream of a service without a camera (503, saying so)."""
+    if case.operation.path == "/api/camera/stream.mjpg" and response.status_code == 503 \
+            and "no camera is configured" in response.text:
+        return [st_checks.not_a_server_error]
+    return []
+
+
+def _fuzz(operation: Any, mode: Any, url: str) -> None:
+    """``EXAMPLES`` generated requests to one operation in one mode; the first failing one raises."""
+    @given(case=operation.as_strategy(generation_mode=mode))
+    @settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
+              phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck))
+    def run(case: Any) -> None:
+        response = case.call(base_url=url, headers=AUTH, timeout=15)
+        case.validate_response(response, checks=CHECKS, excluded_checks=_expected_5xx(case, response))
+
+    run()
+
+
+def test_no_5xx_and_no_schema_violation(service: ServiceThread) -> None:
+    # (schemathesis' own pytest loader, from_fixture, fails on pytest 9: '_nodeid'; the operations are
+    # driven with Hypothesis directly instead, as its docs show for as_strategy)
+    schema = schemathesis.openapi.from_url(service.url + "/openapi.json")
+    failures: list[str] = []
+    tried = 0
+    for result in schema.get_all_operations():
+        operation = result.ok()
+        for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
+            started = time.monotonic()
+            try:
+                _fuzz(operation, mode, service.url)
+                tried += 1
+            except Unsatisfiable:
+                pass   # negative mode of an operation without parameters: nothing to break
+            except Exception as exc:  # every operation is tried; all failures are reported together
+                failures.append(f"{operation.method.upper()} {operation.path} ({mode.value}): {exc!r}")
+            print(f"{operation.method.upper()} {operation.path} {mode.value}: {time.monotonic() - started:.1f} s")
+    assert tried >= 20, f"only {tried} operation x mode runs: the schema lost its operations?"
+    assert not failures, "\n\n".join(failures)
