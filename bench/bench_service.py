@@ -179,7 +179,8 @@ async def ws_fanout(ws_url: str, clients: int, seconds: float) -> dict[str, Any]
     async def one() -> None:
         seqs: list[int] = []
         lat: list[float] = []
-        async with websockets.connect(f"{ws_url}/api/ws?token={TOKEN}", max_queue=None) as ws:
+        async with websockets.connect(f"{ws_url}/api/ws", max_queue=None) as ws:
+            await ws.send(json.dumps({"token": TOKEN}))   # the token goes in the first message, never the URL
             end = time.time() + seconds
             while time.time() < end:
                 try:
