@@ -19,23 +19,23 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from groundstation.errors import GroundStationError, InputError, LinkError, LinkTimeout, NotFoundError, StateError
-from groundstation.geo import LocalFrame
+from groundstation.errors import LinkError, NotFoundError, StateError
 from groundstation.links.base import VehicleLink
 from groundstation.model import ROAZ_II, STORK_I, GeoPoint, Mission, VehicleProfile, VehicleState
-from groundstation.planning.drift import Compensation, Drift, compensate_mission
+from groundstation.planning.drift import Compensation
 from groundstation.planning.missions import nav_positions
-from groundstation.service.codec import flown_mission, mission_from_json, mission_to_json, state_to_json
+from groundstation.service.codec import flown_mission, state_to_json
+from groundstation.service.commands import COMMANDS, Commander, moved_mission
 from groundstation.service.config import ServiceConfig, VehicleConfig
 from groundstation.service.events import EventBus
-from groundstation.service.safety import check_mission
-from groundstation.service.states import LinkStatus, MissionStatus, PlanStatus, mission_move, plan_move
+from groundstation.service.progress import Failsafe, MissionRun
+from groundstation.service.states import LinkStatus, MissionStatus, mission_move
 from groundstation.service.store import Store
 
 log = logging.getLogger(__name__)
 
 LinkFactory = Callable[[VehicleConfig], VehicleLink]
-COMMANDS = ("upload", "start", "pause", "resume", "rtl", "abort")
+__all__ = ["COMMANDS", "Fleet", "VehicleHandle", "same_route"]
 #: States kept per vehicle for the camera's pose interpolation (about 10 s of PX4 telemetry).
 RECENT_STATES = 500
 
@@ -65,7 +65,14 @@ class VehicleHandle:
     #: Fleet clock time of the last upload moved with the slick's drift (None: not moved).
     moved_at: float | None = None
     paused_at: float | None = None
+    resumed_at: float | None = None
     moved_speed_mps: float = 0.0
+    #: Held by every command from its state checks to its stored state change (service/commands.py).
+    lock: asyncio.Lock = field(default_factory=asyncio.Lock, repr=False)
+    #: What this service saw of the mission it started (None: none started, or it ended).
+    run: MissionRun | None = None
+    #: The command in progress, for the truth after a timeout (commands.py).
+    pending: Any = field(default=None, repr=False)
 
     @property
     def vehicle_id(self) -> str:
@@ -95,6 +102,8 @@ class Fleet:
         self.store = store
         self.bus = bus
         self.handles = {v.vehicle_id: VehicleHandle(v, default_profile(v), link_factory(v)) for v in config.vehicles}
+        self.commands = Commander(self)
+        self.stopping = False
 
     # -------------------------------------------------------------- queries
     def get(self, vehicle_id: str) -> VehicleHandle:
@@ -123,6 +132,7 @@ class Fleet:
 
     async def stop(self, timeout_s: float = 5.0) -> None:
         """Cancel the supervisors and close the links; a link that does not let go in time is left behind."""
+        self.stopping = True          # a link task that does not let go in time must not write to a closed store
         tasks = [h.task for h in self.handles.values() if h.task is not None]
         for task in tasks:
             task.cancel()
@@ -159,9 +169,12 @@ class Fleet:
 
     async def _follow(self, handle: VehicleHandle) -> None:
         stream = aiter(handle.link.states())
+        # the first state waits for the link's subscriptions (seconds on a fresh start): not a lost link
+        wait_s = max(self.config.link_lost_after_s, self.config.link_timeout_s)
         while True:
             try:
-                state = await asyncio.wait_for(anext(stream), self.config.link_lost_after_s)
+                state = await asyncio.wait_for(anext(stream), wait_s)
+                wait_s = self.config.link_lost_after_s
             except asyncio.TimeoutError:
                 self._set_status(handle, LinkStatus.LOST,
                                  f"{handle.vehicle_id}: no telemetry for {self.config.link_lost_after_s:.0f} s")
@@ -183,6 +196,8 @@ class Fleet:
             self.event("link", f"{handle.vehicle_id}: connected", vehicle_id=handle.vehicle_id)
 
     def _on_state(self, handle: VehicleHandle, state: VehicleState) -> None:
+        if self.stopping:
+            return
         now = time.monotonic()
         if handle.state is not None and handle.state.sprayer_on != state.sprayer_on:
             self.bus.publish("spray", {"vehicle_id": handle.vehicle_id, "on": state.sprayer_on,
@@ -200,30 +215,66 @@ class Fleet:
         self._progress(handle, state)
 
     def _progress(self, handle: VehicleHandle, state: VehicleState) -> None:
-        if handle.mission_id is None:
+        """The mission's progress, end and failsafes, judged only from what was seen since we started it."""
+        run = handle.run
+        if handle.mission_id is None or run is None or run.mission_id != handle.mission_id:
             return
         row = self.store.missions.get(handle.mission_id)
-        status = MissionStatus(row["status"])
-        current = state.mission_current
-        finished = status == MissionStatus.RUNNING and row["count"] > 0 and (
-            current >= row["count"] or (current == row["count"] - 1 and not state.armed))
+        if row["status"] not in (MissionStatus.RUNNING.value, MissionStatus.PAUSED.value):
+            return
+        if run.recovering:
+            self._catch_up(handle, run, row, state)
+            return
+        finished = run.observe(state) and row["status"] == MissionStatus.RUNNING.value
+        for failsafe in run.failsafes(state):
+            self._failsafe(handle, row, failsafe)
+        row = self.store.missions.get(handle.mission_id)
         changes: dict[str, Any] = {}
-        if current != row["current"] and current >= 0:
-            changes["current"] = current
-        if finished:
+        if run.current != row["current"] and run.current >= 0:
+            changes["current"] = run.current
+        if finished and row["status"] == MissionStatus.RUNNING.value:
             changes["status"] = MissionStatus.COMPLETED.value
         if not changes:
             return
         self.store.missions.update(handle.mission_id, **changes)
-        progress = min(1.0, max(0, changes.get("current", row["current"])) / max(1, row["count"]))
         if finished:
-            progress = 1.0
+            handle.run = None
             self.event("mission", f"{handle.vehicle_id}: mission {handle.mission_id} completed",
                        vehicle_id=handle.vehicle_id, data={"mission_id": handle.mission_id})
         self.bus.publish("progress", {"mission_id": handle.mission_id, "vehicle_id": handle.vehicle_id,
                                       "current": changes.get("current", row["current"]), "count": row["count"],
-                                      "progress": progress,
+                                      "progress": 1.0 if finished else run.progress,
                                       "status": changes.get("status", row["status"])})
+
+    def _catch_up(self, handle: VehicleHandle, run: MissionRun, row: dict[str, Any], state: VehicleState) -> None:
+        verdict = run.catch_up(state, int(row["current"]))
+        if verdict is not None and verdict[0] == "wait":
+            return
+        if verdict is None:
+            self.event("resync", f"{handle.vehicle_id}: mission {row['id']} goes on (item {run.current} of "
+                                 f"{run.count}, {'armed' if state.armed else 'disarmed'}); following it",
+                       vehicle_id=handle.vehicle_id, data={"mission_id": row["id"], "current": run.current})
+            return
+        status, why = verdict
+        if status == "completed":
+            self.store.missions.update(row["id"], current=run.current)
+        self.mission_status(row["id"], MissionStatus(status), why=why)
+        handle.run = None
+        self.event("mission" if status == "completed" else "alert",
+                   f"{handle.vehicle_id}: mission {row['id']} {status}: {why}", vehicle_id=handle.vehicle_id,
+                   data={"mission_id": row["id"], "status": status, "caught_up": True})
+
+    def _failsafe(self, handle: VehicleHandle, row: dict[str, Any], failsafe: Failsafe) -> None:
+        """The vehicle did something by itself: alert (WebSocket and events); an interrupting one closes the
+        mission as interrupted, so nothing follows it automatically and resume is checked against it."""
+        says = getattr(handle.link, "vehicle_says", None)
+        text = says() if callable(says) else ""
+        message = f"{handle.vehicle_id}: failsafe: {failsafe.message}" + (f"; vehicle says: {text!r}" if text else "")
+        if failsafe.interrupts:
+            message += f". Mission {row['id']} interrupted; nothing more is sent automatically"
+            self.mission_status(row["id"], MissionStatus.INTERRUPTED, why=failsafe.message)
+        self.event("alert", message, vehicle_id=handle.vehicle_id,
+                   data={"failsafe": failsafe.kind, "mission_id": row["id"], "interrupted": failsafe.interrupts})
 
     async def _resync(self, handle: VehicleHandle) -> None:
         """After (re)connecting: compare what the vehicle holds with the last mission we gave it."""
@@ -242,91 +293,51 @@ class Fleet:
         ours = flown_mission(row)
         if same_route(ours, held):
             handle.mission_id = row["id"]
+            if row["status"] in (MissionStatus.RUNNING.value, MissionStatus.PAUSED.value) and (
+                    handle.run is None or handle.run.mission_id != row["id"]):
+                handle.run = MissionRun(row["id"], int(row["count"]), handle.config.kind, recovering=True)
             self.event("resync", f"{handle.vehicle_id}: holds mission {row['id']} as uploaded "
                                  f"({len(held)} items); following its progress",
                        vehicle_id=handle.vehicle_id, data={"mission_id": row["id"], "count": len(held)})
         else:
-            handle.mission_id = None
+            handle.mission_id, handle.run = None, None
+            if row["status"] in (MissionStatus.RUNNING.value, MissionStatus.PAUSED.value):
+                self.mission_status(row["id"], MissionStatus.INTERRUPTED, why="the vehicle holds another mission")
             self.event("alert", f"{handle.vehicle_id}: holds a different mission ({len(held)} items) from "
                                 f"mission {row['id']} that we uploaded; upload again before starting",
                        vehicle_id=handle.vehicle_id, data={"mission_id": row["id"], "count": len(held)})
 
-    # -------------------------------------------------------------- commands
-    async def command(self, vehicle_id: str, command: str, plan_id: int | None, who: str) -> str:
-        handle = self.get(vehicle_id)
-        if command not in COMMANDS:
-            raise InputError(f"unknown command {command!r}; use one of {', '.join(COMMANDS)}")
-        self.event("command", f"{who} sent {command} to {vehicle_id}", vehicle_id=vehicle_id, who=who,
-                   data={"command": command, "plan_id": plan_id})
-        try:
-            result = await self._run(handle, command, plan_id, who)
-        except GroundStationError as exc:
-            self.event("alert", f"{vehicle_id}: {command} failed: {exc}", vehicle_id=vehicle_id, who=who)
-            raise
-        except asyncio.TimeoutError as exc:
-            self.event("alert", f"{vehicle_id}: {command} timed out", vehicle_id=vehicle_id, who=who)
-            raise LinkTimeout(f"{vehicle_id} did not answer {command} in time") from exc
-        self.event("command", f"{vehicle_id}: {command} done: {result}", vehicle_id=vehicle_id, who=who)
-        return result
+    # -------------------------------------------------------------- commands (service/commands.py)
+    async def command(self, vehicle_id: str, command: str, plan_id: int | None, who: str,
+                      replace: bool = False) -> str:
+        return await self.commands.command(vehicle_id, command, plan_id, who, replace)
 
-    async def _run(self, handle: VehicleHandle, command: str, plan_id: int | None, who: str) -> str:
-        if command == "upload":
-            return await self._upload(handle, plan_id, who)
-        link = handle.link
-        if command == "start":
-            mission_id = self._require_mission(handle)
-            self._check_not_stale(handle)
-            await link.arm()
-            await link.start_mission()
-            self._mission_status(mission_id, MissionStatus.RUNNING)
-            return f"mission {mission_id} started"
-        if command == "pause":
-            await link.pause()
-            self._mission_status(handle.mission_id, MissionStatus.PAUSED)
-            handle.paused_at = self.clock()
-            return "paused"
-        if command == "resume":
-            await link.resume()
-            self._mission_status(handle.mission_id, MissionStatus.RUNNING)
-            self._warn_paused_drift(handle)
-            return "resumed"
-        if command == "rtl":
-            await link.return_to_launch()
-            return "returning to launch"
-        await link.abort()
-        self._mission_status(handle.mission_id, MissionStatus.ABORTED)
-        return "aborted"
+    async def fly(self, vehicle_id: str, mission: Mission, who: str, purpose: str) -> None:
+        await self.commands.fly(vehicle_id, mission, who, purpose)
 
-    def _moved_with_drift(self, handle: VehicleHandle, mission: Mission,
-                          report: dict[str, Any]) -> tuple[Mission, Compensation | None]:
-        """The plan's mission moved onto the slick as it will be when the vehicle gets there (drift in the
-        plan's report; none = as planned). ETAs count from where the vehicle is now."""
-        drift = Drift.from_dict(report.get("drift"))
-        if drift.is_zero:
-            return mission, None
-        elapsed = max(self.clock() - float(report["drift"]["seen_s"]), 0.0)
-        frame = LocalFrame(mission.home.lat_deg, mission.home.lon_deg)
-        state = handle.state
-        start = None
-        if state is not None and all(math.isfinite(v) for v in (state.lat_deg, state.lon_deg)):
-            start = GeoPoint(state.lat_deg, state.lon_deg, state.alt_m if math.isfinite(state.alt_m) else 0.0)
-        moved = compensate_mission(mission, frame, drift, elapsed, handle.profile,
-                                   min_spacing_m=handle.profile.min_wp_spacing_m, start=start)
-        return moved.mission, moved
+    def moved_with_drift(self, handle: VehicleHandle, mission: Mission,
+                         report: dict[str, Any]) -> tuple[Mission, Compensation | None]:
+        return moved_mission(handle, mission, report, self.clock())
 
-    def _warn_paused_drift(self, handle: VehicleHandle) -> None:
+    def warn_paused_drift(self, handle: VehicleHandle) -> None:
         """A mission moved for the drift that was paused is late by the pause: the slick did not wait."""
         paused, handle.paused_at = handle.paused_at, None
+        resumed, handle.resumed_at = handle.resumed_at, None
         if handle.moved_at is None or paused is None:
             return
-        pause_s = self.clock() - paused
+        pause_s = (resumed if resumed is not None else self.clock()) - paused
         behind_m = handle.moved_speed_mps * pause_s
         if behind_m >= 1.0:
             self.event("alert", f"{handle.vehicle_id}: resumed after a {pause_s:.0f} s pause; the slick has drifted "
                                 f"about {behind_m:.0f} m past the rest of its mission: replan, or upload again",
                        vehicle_id=handle.vehicle_id, data={"pause_s": pause_s, "behind_m": behind_m})
 
-    def _check_not_stale(self, handle: VehicleHandle) -> None:
+    def stale(self, vehicle_id: str) -> bool:
+        """Whether the vehicle's mission, moved for the drift, waited too long to be started as it is."""
+        handle = self.get(vehicle_id)
+        return handle.moved_at is not None and self.clock() - handle.moved_at > self.config.drift.max_start_delay_s
+
+    def check_not_stale(self, handle: VehicleHandle) -> None:
         """A mission moved for the drift is right only if it starts soon after its upload."""
         if handle.moved_at is None:
             return
@@ -336,24 +347,8 @@ class Fleet:
                              f"(more than {self.config.drift.max_start_delay_s:.0f} s); the slick has moved on since: "
                              "upload it again, then start")
 
-    async def fly(self, vehicle_id: str, mission: Mission, who: str, purpose: str) -> None:
-        """Upload a mission that belongs to no plan (e.g. the climb over a reported slick) and start it."""
-        handle = self.get(vehicle_id)
-        check_mission(mission, self.config.safety, handle.profile)
-        self.event("command", f"{who} sends {vehicle_id} a {purpose} mission ({len(mission)} items)",
-                   vehicle_id=vehicle_id, who=who, data={"purpose": purpose})
-        await handle.link.upload_mission(mission)
-        handle.mission_id = None
-        await handle.link.arm()
-        await handle.link.start_mission()
-        self.event("command", f"{vehicle_id}: {purpose} mission started", vehicle_id=vehicle_id, who=who)
-
-    def _require_mission(self, handle: VehicleHandle) -> int:
-        if handle.mission_id is None:
-            raise InputError(f"{handle.vehicle_id} has no mission from us; upload a plan first")
-        return handle.mission_id
-
-    def _mission_status(self, mission_id: int | None, status: MissionStatus) -> None:
+    def mission_status(self, mission_id: int | None, status: MissionStatus, why: str = "") -> None:
+        """Store (checked) and publish a mission's new status."""
         if mission_id is None:
             return
         row = self.store.missions.get(mission_id)
@@ -361,35 +356,5 @@ class Fleet:
             return
         mission_move(row["status"], status)
         self.store.missions.update(mission_id, status=status.value)
-        self.bus.publish("mission", {"mission_id": mission_id, "status": status.value})
-
-    async def _upload(self, handle: VehicleHandle, plan_id: int | None, who: str) -> str:
-        if plan_id is None:
-            raise InputError("upload needs a plan_id: which plan's mission should go to the vehicle?")
-        plan = self.store.plans.get(plan_id)
-        if plan["status"] not in (PlanStatus.APPROVED.value, PlanStatus.UPLOADED.value):
-            raise InputError(f"plan {plan_id} is {plan['status']}; approve it before uploading")
-        row = self.store.missions.for_plan_vehicle(plan_id, handle.vehicle_id)
-        mission, moved = self._moved_with_drift(handle, mission_from_json(row["mission"]), plan["report"])
-        check_mission(mission, self.config.safety, handle.profile)
-        handle.moved_at = None
-        try:
-            await handle.link.upload_mission(mission)
-        except GroundStationError as exc:
-            self.store.missions.record_upload(row["id"], handle.vehicle_id, who, False, str(exc))
-            raise
-        self.store.missions.record_upload(row["id"], handle.vehicle_id, who, True,
-                                          f"{len(mission)} items" + (f"; {moved.summary()}" if moved else ""))
-        self.store.missions.update(row["id"], status=mission_move(row["status"], MissionStatus.UPLOADED).value,
-                                   current=-1, flown=mission_to_json(mission) if moved else None)
-        if moved is not None:
-            handle.moved_at, handle.moved_speed_mps = self.clock(), moved.drift.speed_mps
-            self.event("drift", f"{handle.vehicle_id}: mission {row['id']} {moved.summary()}",
-                       vehicle_id=handle.vehicle_id,
-                       data={"mission_id": row["id"], "drift": moved.drift.to_dict(), "elapsed_s": moved.elapsed_s,
-                             "shift_first_m": moved.shift_m[0], "shift_last_m": moved.shift_m[-1]})
-        if plan["status"] != PlanStatus.UPLOADED.value:
-            self.store.plans.set_status(plan_id, plan_move(plan["status"], PlanStatus.UPLOADED).value)
-        handle.mission_id = row["id"]
-        return f"mission {row['id']} ({len(mission)} items) uploaded and verified"
-
+        self.bus.publish("mission", {"mission_id": mission_id, "status": status.value,
+                                     **({"why": why} if why else {})})

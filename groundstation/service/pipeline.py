@@ -107,6 +107,8 @@ class Operation:
         self.spill_id: int | None = None
         self.plan_id: int | None = None
         self.error: str | None = None
+        #: Why the operation waits for the operator (a sortie interrupted, a restart ...); None: it does not.
+        self.held: str | None = None
         self.target: tuple[float, float] | None = None
         self._in_view = 0
         self._rest_at: tuple[float, float, float] | None = None
@@ -117,7 +119,7 @@ class Operation:
     # ---------------------------------------------------------------- queries
     def describe(self) -> dict[str, Any]:
         return {"state": self.state.value, "auto": self.settings.auto, "spill_id": self.spill_id,
-                "plan_id": self.plan_id, "error": self.error, "target": self.target,
+                "plan_id": self.plan_id, "error": self.error, "held": self.held, "target": self.target,
                 "times_s": dict(self.times),
                 "camera": {"frames_seen": self.watcher.frames_seen, "frames_analysed": self.watcher.frames_analysed,
                            "frames_without_pose": self.watcher.frames_without_pose,
@@ -328,9 +330,11 @@ class Operation:
             return
         fleet = self.services.fleet
         vehicles = sorted({m["vehicle_id"] for m in self.services.store.missions.list(plan_id=self.plan_id)})
+        for vehicle_id in vehicles:          # a replan replaces what the vehicles fly (closed as superseded)
+            await fleet.command(vehicle_id, "upload", self.plan_id, WHO, replace=True)
         for vehicle_id in vehicles:
-            await fleet.command(vehicle_id, "upload", self.plan_id, WHO)
-        for vehicle_id in vehicles:
+            if fleet.stale(vehicle_id):      # moved for the drift, then waited for the other uploads too long
+                await fleet.command(vehicle_id, "upload", self.plan_id, WHO, replace=True)
             await fleet.command(vehicle_id, "start", None, WHO)
         self._move(_S.RUNNING, f"plan {self.plan_id} running on {', '.join(vehicles)}")
 
@@ -343,10 +347,17 @@ class Operation:
 
     async def _next_sorties(self, missions: list[dict[str, Any]]) -> None:
         """A vehicle that finished a sortie while the plan has more for it: upload and start the next."""
+        if not any(m["status"] in ("interrupted", "aborted", "superseded") for m in missions):
+            self.held = None
         for vehicle_id in sorted({m["vehicle_id"] for m in missions}):
             mine = [m for m in missions if m["vehicle_id"] == vehicle_id]
             busy = any(m["status"] in ("uploaded", "running", "paused") for m in mine)
             pending = [m for m in mine if m["status"] == "planned"]
+            stopped = [m for m in mine if m["status"] in ("interrupted", "aborted", "superseded")]
+            if stopped:
+                self._hold(f"{vehicle_id}: mission {stopped[0]['id']} is {stopped[0]['status']}; no sortie follows "
+                           "it automatically. Check the vehicle, then upload and start the sortie again (or replan)")
+                continue
             if busy or not pending:
                 continue
             self.services.fleet.event("alert", f"{vehicle_id} finished a sortie; reload it (powder, battery) - "
@@ -356,6 +367,13 @@ class Operation:
                 continue
             await self.services.fleet.command(vehicle_id, "upload", self.plan_id, WHO)
             await self.services.fleet.command(vehicle_id, "start", None, WHO)
+
+    def _hold(self, reason: str) -> None:
+        """The operation waits for the operator: said once (an alert), and in describe()."""
+        if self.held == reason:
+            return
+        self.held = reason
+        self.services.fleet.event("alert", f"operation held: {reason}", data={"state": self.state.value})
 
     def report(self) -> dict[str, Any]:
         """Durations and the plan's figures (the planner's view; truth comes from the vehicles' logs)."""

@@ -27,6 +27,10 @@ class MissionStatus(str, Enum):
     PAUSED = "paused"
     COMPLETED = "completed"
     ABORTED = "aborted"
+    #: stopped by the vehicle itself (failsafe: RTL / LAND / HOLD, disarm in flight) or by an operator's RTL
+    INTERRUPTED = "interrupted"
+    #: closed: another upload replaced it on the vehicle
+    SUPERSEDED = "superseded"
 
 
 _PLAN_MOVES: dict[PlanStatus, frozenset[PlanStatus]] = {
@@ -39,11 +43,13 @@ _PLAN_MOVES: dict[PlanStatus, frozenset[PlanStatus]] = {
 _M = MissionStatus
 _MISSION_MOVES: dict[MissionStatus, frozenset[MissionStatus]] = {
     _M.PLANNED: frozenset({_M.UPLOADED}),
-    _M.UPLOADED: frozenset({_M.UPLOADED, _M.RUNNING, _M.ABORTED}),
-    _M.RUNNING: frozenset({_M.PAUSED, _M.COMPLETED, _M.ABORTED, _M.RUNNING}),
-    _M.PAUSED: frozenset({_M.RUNNING, _M.ABORTED, _M.COMPLETED}),
+    _M.UPLOADED: frozenset({_M.UPLOADED, _M.RUNNING, _M.ABORTED, _M.SUPERSEDED}),
+    _M.RUNNING: frozenset({_M.PAUSED, _M.COMPLETED, _M.ABORTED, _M.RUNNING, _M.INTERRUPTED, _M.SUPERSEDED}),
+    _M.PAUSED: frozenset({_M.RUNNING, _M.ABORTED, _M.COMPLETED, _M.INTERRUPTED, _M.SUPERSEDED}),
+    _M.INTERRUPTED: frozenset({_M.RUNNING, _M.UPLOADED, _M.ABORTED, _M.COMPLETED, _M.SUPERSEDED}),
     _M.COMPLETED: frozenset({_M.UPLOADED}),
     _M.ABORTED: frozenset({_M.UPLOADED}),
+    _M.SUPERSEDED: frozenset({_M.UPLOADED}),
 }
 
 

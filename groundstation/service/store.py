@@ -218,9 +218,9 @@ class Missions:
         return _one(pending or rows[-1:], f"mission for vehicle {vehicle_id!r} in plan", plan_id)
 
     def active(self, vehicle_id: str) -> dict[str, Any] | None:
-        """The vehicle's latest uploaded / running / paused mission, if any."""
+        """The vehicle's latest uploaded / running / paused / interrupted / completed mission, if any."""
         rows = self.db.query("SELECT * FROM missions WHERE vehicle_id=? AND status IN "
-                             "('uploaded','running','paused','completed') ORDER BY updated DESC, id DESC LIMIT 1",
+                             "('uploaded','running','paused','interrupted','completed') ORDER BY updated DESC, id DESC LIMIT 1",
                              (vehicle_id,))
         return _json_fields(rows[0], "mission", "flown") if rows else None
 

@@ -109,7 +109,7 @@ async def test_kill_9_mid_mission_loses_nothing_acknowledged(tmp_path: Path, moc
                     if r.status_code == 201:
                         acked_spills.append(r.json()["id"])
             writers = [asyncio.create_task(writer()) for _ in range(4)]
-            await asyncio.sleep(1.5)
+            await wait_for(lambda: len(acked_spills) > 8, 60, 0.05)   # writes flowing (however busy the machine)
             service.kill9()
             await asyncio.gather(*writers)
         assert len(acked_spills) > 5

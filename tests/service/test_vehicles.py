@@ -93,7 +93,8 @@ async def test_vehicle_that_drops_out_is_reported_and_reattached(make_service: A
 
     async with make_service(vehicles=mocks.vehicles, link_lost_after_s=1.5) as live:
         await wait_for(lambda: _connected(live), 60)
-        ws = await websockets.connect(f"{live.server.ws_url}/api/ws?token={live.services.token}")
+        ws = await websockets.connect(f"{live.server.ws_url}/api/ws")
+        await ws.send(json.dumps({"token": live.services.token}))   # never in the URL (it would be logged)
         seen: list[dict[str, Any]] = []
 
         async def listen() -> None:

@@ -15,6 +15,8 @@ class Command(BaseModel):
     model_config = ConfigDict(extra="forbid")
     command: Literal["upload", "start", "pause", "resume", "rtl", "abort"]
     plan_id: int | None = None
+    #: upload only: replace the mission the vehicle is flying (it is closed as superseded); without it, 409
+    replace: bool = False
 
 
 @router.get("")
@@ -37,6 +39,10 @@ async def get_track(vehicle_id: str, request: Request, since: float = 0.0) -> JS
 
 @router.post("/{vehicle_id}/commands")
 async def command(vehicle_id: str, body: Command, request: Request, who: OperatorDep) -> JSONResponse:
-    """upload (needs plan_id of an approved plan), start, pause, resume, rtl, abort. Logged with who and when."""
-    result = await services(request).fleet.command(vehicle_id, body.command, body.plan_id, who.name)
+    """upload (needs plan_id of an approved plan; ``replace: true`` over a running mission), start, pause, resume,
+    rtl, abort. Logged with who and when. Refused (409, with the reason) before the vehicle is asked when the
+    command makes no sense in the mission's or the vehicle's state; after a timeout, the answer is what the
+    vehicle's own telemetry shows."""
+    result = await services(request).fleet.command(vehicle_id, body.command, body.plan_id, who.name,
+                                                   replace=body.replace)
     return reply({"ok": True, "result": result})
