@@ -66,14 +66,19 @@ class PlanRequest:
 Exporter = Callable[[Mission], tuple[str, str, str]]
 
 
-def _home(handle: VehicleHandle, frame: LocalFrame) -> GeoPoint:
-    """Where the vehicle starts: its live position, else its configured home, else the frame origin."""
+def launch_point(handle: VehicleHandle, frame: LocalFrame) -> tuple[GeoPoint, str]:
+    """Where the vehicle starts, and what said so: the home position the connected vehicle reports (PX4's
+    home, where its RTL lands), else its live position, else its configured home, else the frame origin."""
+    home = getattr(handle.link, "home", None)
+    if handle.status.value == "connected" and isinstance(home, GeoPoint) and \
+            math.isfinite(home.lat_deg) and math.isfinite(home.lon_deg):
+        return GeoPoint(home.lat_deg, home.lon_deg, 0.0), "vehicle home"
     state = handle.state
     if state is not None and math.isfinite(state.lat_deg) and math.isfinite(state.lon_deg):
-        return GeoPoint(state.lat_deg, state.lon_deg, 0.0)
+        return GeoPoint(state.lat_deg, state.lon_deg, 0.0), "vehicle position"
     if handle.profile.home is not None:
-        return handle.profile.home
-    return GeoPoint(frame.lat0, frame.lon0, 0.0)
+        return handle.profile.home, "configured home"
+    return GeoPoint(frame.lat0, frame.lon0, 0.0), "spill frame origin (no position known)"
 
 
 def _enu(frame: LocalFrame, point: GeoPoint) -> tuple[float, float]:
@@ -123,7 +128,8 @@ class PlanService:
         uavs, asvs = self.fleet.of_kind("uav"), self.fleet.of_kind("asv")
         if not uavs and not asvs:
             raise InputError("no vehicle is configured; add a UAV or an ASV to the configuration first")
-        homes = {h.vehicle_id: _home(h, spill.frame) for h in uavs + asvs}
+        launch = {h.vehicle_id: launch_point(h, spill.frame) for h in uavs + asvs}
+        homes = {vid: point for vid, (point, _) in launch.items()}
         drift = drift or self.fleet.config.drift.drift()
         seen_s = self.fleet.clock() - request.outline_age_s
         if not drift.is_zero and asvs:
@@ -139,6 +145,8 @@ class PlanService:
         notify("planned", 0.9)
         report = plan_report(plan, missions, self.rules, self.fleet)
         report["compute_time_s"] = time.monotonic() - started
+        report["launch_points"] = {vid: {"lat_deg": p.lat_deg, "lon_deg": p.lon_deg, "source": source}
+                                   for vid, (p, source) in launch.items()}   # WGS84, where each plan starts
         report["drift"] = {**drift.to_dict(), "seen_s": seen_s, "asv_spacing_m": request.asv_spacing_m}
         plan_id = self.store.plans.add(
             request.spill_id, PlanStatus.DRAFT.value, _clean(vars(request)), geojson, report,

@@ -36,6 +36,13 @@ async def test_plan_upload_start_pause_resume_and_progress(make_service: Any, mo
         assert plan["status"] == "draft"
         assert {m["vehicle_id"] for m in plan["missions"]} == {"uav1", "asv1"}
         assert plan["report"]["uav"][0]["sorties"] >= 1 and plan["report"]["safety"] == {"uav1": [], "asv1": []}
+        # the UAV's launch point is the home the connected vehicle reports (where its RTL lands), in WGS84
+        launch = plan["report"]["launch_points"]["uav1"]
+        home = mocks.uav.config.home
+        assert launch["source"] == "vehicle home"
+        assert abs(launch["lat_deg"] - home.lat_deg) < 1e-5 and abs(launch["lon_deg"] - home.lon_deg) < 1e-5
+        first = live.services.store.missions.list(plan_id=plan["id"], vehicle_id="uav1")[0]["mission"]["home"]
+        assert abs(first["lat_deg"] - home.lat_deg) < 1e-5
         layers = {f["properties"]["layer"] for f in plan["geojson"]["features"]}
         assert {"slick", "uav_path", "asv_path"} <= layers
 
