@@ -151,6 +151,12 @@ def install_error_handlers(app: FastAPI) -> None:
             message = "there is no such resource; see /docs for the API"
         return JSONResponse(error_body(code, message), status_code=exc.status_code, headers=exc.headers)
 
+    @app.exception_handler(OverflowError)
+    async def _overflow(_: Request, exc: Exception) -> JSONResponse:
+        # a number past what SQLite or numpy hold, on a route whose schema does not bound it yet
+        return JSONResponse(error_body("invalid_input", f"a number in the request is out of range ({exc}); ids and "
+                                                        "counts are 64-bit integers"), status_code=422)
+
     @app.exception_handler(shapely.errors.GEOSException)
     async def _geometry(_: Request, exc: Exception) -> JSONResponse:
         # the geometry library refused an input the checks let through: the input's fault, said so

@@ -33,12 +33,28 @@ def test_precedence_defaults_file_env_overrides(tmp_path: Path) -> None:
     ("port = 99999\n", "not a TCP port"),
     ("[[vehicles]]\nvehicle_id = 'x'\nkind = 'boat'\nurl = ''\n", "kind must be"),
     ("port = [\n", "not valid"),
+    ("[tokens]\nalice = 'short'\n", "shorter than 16 characters"),
+    ("[tokens]\n'bad name' = 'a-long-enough-token-0123'\n", "token name 'bad name' is not allowed"),
+    ("[tokens]\nalice = 'a-long-enough-token-0123'\nbob = 'a-long-enough-token-0123'\n", "must each be unique"),
+    ("allowed_hosts = 'gcs.local'\n", "allowed_hosts must be a list"),
 ])
 def test_bad_configuration_says_what_is_wrong(tmp_path: Path, text: str, words: str) -> None:
     cfg = tmp_path / "gs.toml"
     cfg.write_text(text)
     with pytest.raises(InputError, match=words):
         load_config(cfg, {"HOME": str(tmp_path)})
+
+
+def test_named_tokens_and_allowed_hosts_from_the_file(tmp_path: Path) -> None:
+    cfg = tmp_path / "gs.toml"
+    cfg.write_text("allowed_hosts = ['gcs.local']\n[tokens]\nalice = 'alice-token-0123456789'\n"
+                   "bob = 'bob-token-0123456789ab'\n")
+    config = load_config(cfg, {"HOME": str(tmp_path)})
+    assert config.tokens == (("alice", "alice-token-0123456789"), ("bob", "bob-token-0123456789ab"))
+    assert config.allowed_hosts == ("gcs.local",)
+    from groundstation.service.security import allowed_hosts
+
+    assert allowed_hosts(config.host, config.allowed_hosts) == {"127.0.0.1", "localhost", "::1", "gcs.local"}
 
 
 def test_bad_environment_value(tmp_path: Path) -> None:

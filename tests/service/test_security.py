@@ -169,6 +169,10 @@ async def test_named_token_signs_the_audit_log(make_service: Any, mocks: Any) ->
         commands = [e for e in rows if e["kind"] == "command"]
         assert commands and all(e["who"].startswith("alice@127.0.0.1") for e in commands), commands
         assert not any("mallory" in json.dumps(e) for e in rows)
+        # a plan id past 64 bits (OverflowError in SQLite, a 500) is refused as out of range
+        r = await live.client.post("/api/vehicles/asv1/commands", json={"command": "upload", "plan_id": 2**64},
+                                   headers={"Authorization": f"Bearer {alice}"})
+        assert r.status_code == 422 and "out of range" in r.json()["message"], r.text
 
 
 async def test_stream_without_a_camera_answers_at_once(live: Live) -> None:

@@ -20,7 +20,7 @@ class Survey(BaseModel):
 
 class FromSpill(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    spill_id: int = Field(ge=1)
+    spill_id: int = Field(ge=1, le=2**63 - 1)   # a SQLite INTEGER
 
 
 def _operation(request: Request) -> Any:
