@@ -263,6 +263,10 @@ def _looks_like_xml(data: bytes) -> bool:
 
 
 def _read_geojson(data: bytes, filename: str) -> tuple[list[Polygon], str]:
+    # every position opens a bracket: counting them refuses a huge outline before it is parsed (the
+    # rings' and parts' own brackets are the 10 % slack; the exact count is checked after parsing)
+    if data.count(b"[") > MAX_VERTICES * 1.1:
+        _check_vertex_budget(data.count(b"["), filename)
     check_json_depth(data, filename, MAX_JSON_DEPTH, SpillFormatError)
     try:
         obj = json.loads(data)

@@ -140,3 +140,32 @@ async def test_plan_work_is_budgeted_before_planning(live: Live) -> None:
     r = await live.post("/api/plans", json={"spill_id": spill["id"], "asv_spacing_m": 1.0})
     assert r.status_code in (400, 422)                   # no vehicle configured, or a budget: never planned
     assert time.monotonic() - started < 10               # refused from the estimate, not after planning
+
+
+async def test_a_huge_outline_is_refused_without_stalling_the_service(live: Live) -> None:
+    """A 19 MB, 800,000-vertex GeoJSON under the 20 MiB body limit stalled health for 30 s."""
+    import asyncio
+    import time
+
+    import numpy as np
+
+    t = np.linspace(0, 2 * np.pi, 800_000)
+    ring = np.round(np.column_stack([-8.715 + 0.01 * np.cos(t), 41.179 + 0.01 * np.sin(t)]), 7).tolist()
+    data = json.dumps({"type": "Polygon", "coordinates": [ring + ring[:1]]}).encode()
+    assert 15e6 < len(data) < 20 * 1024 * 1024
+    latencies: list[float] = []
+
+    async def poll() -> None:
+        while True:
+            started = time.monotonic()
+            assert (await live.get("/api/health")).status_code == 200
+            latencies.append(time.monotonic() - started)
+            await asyncio.sleep(0.05)
+
+    poller = asyncio.create_task(poll())
+    r = await live.post("/api/spills", files={"file": ("huge.geojson", data)})
+    poller.cancel()
+    assert r.status_code == 400 and "more than the 100,000 allowed" in r.json()["message"]
+    r = await live.post("/api/spills", content=data, headers={"Content-Type": "application/geo+json"})
+    assert r.status_code == 413 and "max_json_bytes" in r.json()["message"]
+    assert latencies and max(latencies) < 3.0, latencies
