@@ -36,12 +36,15 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import Any
 
 from groundstation.geo import LocalFrame
 from groundstation.model import ROAZ_II, GeoPoint, MavCmd, VehicleProfile
 from groundstation.sim.asv_ardupilot import ArduPilotExtras
+from groundstation.sim.asv_motion import BoatState, step_boat, wrap_pi  # noqa: F401
+from groundstation.sim.asv_mission import (_MISSION, _NAV_LAST, SUPPORTED_MISSION_COMMANDS, MissionServer,  # noqa: F401
+                                         UploadState, _Receive)
+from groundstation.sim.asv_telemetry import MODE_NAMES, MODES, TelemetrySender
 from groundstation.sim.transport import DIALECT as mavlink
 from groundstation.sim.transport import LinkFaults, MavlinkEndpoint
 from groundstation.sim.world import SimClock, World
@@ -50,24 +53,9 @@ log = logging.getLogger(__name__)
 
 Message = Any
 
-#: ArduPilot Rover custom_mode numbers.
-MODES = {"MANUAL": 0, "ACRO": 1, "STEERING": 3, "HOLD": 4, "LOITER": 5, "AUTO": 10, "RTL": 11,
-         "SMART_RTL": 12, "GUIDED": 15, "INITIALISING": 16}
-MODE_NAMES = {v: k for k, v in MODES.items()}
 _DRIVING_MODES = {"AUTO", "RTL", "GUIDED", "SMART_RTL"}
 
-#: Mission commands the mock stores (Rover's list, abridged); others get UNSUPPORTED.
-SUPPORTED_MISSION_COMMANDS = frozenset({
-    16, 17, 19, 20, 31, 82, 93,          # NAV: WAYPOINT, LOITER_UNLIM, LOITER_TIME, RTL, LOITER_TO_ALT, SPLINE, DELAY
-    112, 114, 115,                       # CONDITION: DELAY, DISTANCE, YAW
-    177, 178, 179, 181, 182, 183, 184,   # DO: JUMP, CHANGE_SPEED, SET_HOME, SET_RELAY, REPEAT_RELAY, SET_SERVO, REPEAT_SERVO
-    189, 205, 206, 211, 223,             # DO: LAND_START, MOUNT_CONTROL, SET_CAM_TRIGG_DIST, GRIPPER, ENGINE_CONTROL
-})
-_NAV_LAST = 95
-_NAN_PARAM4 = frozenset({16, 21, 22, 84, 85})  # NAV_WAYPOINT, LAND, TAKEOFF, VTOL_*: yaw may be NaN
 _GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
-_DOWNLOAD_FRAME = {5: 0, 6: 3, 11: 10}  # ArduPilot reports non-INT frame numbers
-_MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
 
 @dataclass
@@ -107,73 +95,10 @@ class Sprinkler:
         return (pwm_us - self.centre_us) / self.half_range_us * self.span_deg
 
 
-@dataclass
-class BoatState:
-    """Where the boat is (ENU metres from home) and how it moves."""
-
-    east_m: float = 0.0
-    north_m: float = 0.0
-    heading_rad: float = 0.0      # compass: 0 north, clockwise
-    surge_mps: float = 0.0        # through the water, along the heading
-    yaw_rate_rps: float = 0.0
-    ground_e_mps: float = 0.0
-    ground_n_mps: float = 0.0
-
-
-class UploadState(Enum):
-    IDLE = "idle"
-    RECEIVING = "receiving"
-
-
-@dataclass
-class _Receive:
-    """An upload in progress: who sends it, what arrived, when."""
-
-    sysid: int
-    compid: int
-    count: int
-    items: list[Message] = field(default_factory=list)
-    last_receive: float = 0.0
-    last_request: float = 0.0
-
-    @property
-    def next_seq(self) -> int:
-        return len(self.items)
-
-
-# --------------------------------------------------------------------------- kinematics (pure)
-
-
-def wrap_pi(angle: float) -> float:
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
-def step_boat(s: BoatState, target: tuple[float, float] | None, speed_mps: float, profile: VehicleProfile,
-              drift: tuple[float, float], dt: float) -> None:
-    """Advance the boat ``dt`` simulated seconds toward ``target`` (None: thrusters idle)."""
-    yaw_limit = profile.cruise_speed_mps / max(profile.turn_radius_m, 1e-3)
-    if target is None:
-        want_speed, want_rate = 0.0, 0.0
-    else:
-        bearing = math.atan2(target[0] - s.east_m, target[1] - s.north_m)
-        error = wrap_pi(bearing - s.heading_rad)
-        want_rate = max(-yaw_limit, min(yaw_limit, 1.5 * error))
-        # full speed up to 60 deg off, slower beyond (a twin-thruster boat slows to turn round)
-        want_speed = min(speed_mps, profile.max_speed_mps) * max(0.25, min(1.0, math.cos(error) + 0.5))
-    dv = max(-profile.accel_mps2 * dt, min(profile.accel_mps2 * dt, want_speed - s.surge_mps))
-    s.surge_mps += dv
-    s.yaw_rate_rps = want_rate
-    s.heading_rad = (s.heading_rad + want_rate * dt) % (2 * math.pi)
-    s.ground_e_mps = s.surge_mps * math.sin(s.heading_rad) + drift[0]
-    s.ground_n_mps = s.surge_mps * math.cos(s.heading_rad) + drift[1]
-    s.east_m += s.ground_e_mps * dt
-    s.north_m += s.ground_n_mps * dt
-
-
 # --------------------------------------------------------------------------- the mock
 
 
-class MockASV:
+class MockASV(MissionServer, TelemetrySender):
     """A mock ArduPilot Rover boat on UDP: ``await start()``, ``await stop()``."""
 
     BATT_LOW_PCT = 20.0
@@ -305,160 +230,6 @@ class MockASV:
 
     def _mission_ack(self, msg: Message, result: int) -> None:
         self._send(mavlink.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result, _MISSION))
-
-    # ---------------------------------------------------------------- mission upload
-
-    def _on_mission_count(self, msg: Message) -> None:
-        if getattr(msg, "mission_type", _MISSION) != _MISSION:
-            self._mission_ack(msg, mavlink.MAV_MISSION_UNSUPPORTED)
-            return
-        if self._rx is not None and (self._rx.sysid, self._rx.compid) != (msg.get_srcSystem(), msg.get_srcComponent()):
-            self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
-            return
-        reject = self._count_rejection(msg.count)
-        if reject is not None:
-            self._rx, self.upload_state = None, UploadState.IDLE
-            self._mission_ack(msg, reject)
-            return
-        self._rx = _Receive(msg.get_srcSystem(), msg.get_srcComponent(), msg.count, last_receive=time.monotonic())
-        self.upload_state = UploadState.RECEIVING
-        if msg.count == 0:
-            self._finish_upload(msg)
-        else:
-            self._request_next()
-
-    def _count_rejection(self, count: int) -> int | None:
-        if self.faults.mission_reject:
-            return int(getattr(mavlink, f"MAV_MISSION_{self.faults.mission_reject}"))
-        if count - 1 > self.max_items:
-            self._statustext(f"Only {self.max_items} items are supported", mavlink.MAV_SEVERITY_WARNING)
-            return mavlink.MAV_MISSION_NO_SPACE
-        return None
-
-    def _request_next(self) -> None:
-        rx = self._rx
-        assert rx is not None
-        rx.last_request = time.monotonic()
-        request = mavlink.MAVLink_mission_request_message if self.legacy_requests else \
-            mavlink.MAVLink_mission_request_int_message
-        self._send(request(rx.sysid, rx.compid, rx.next_seq, _MISSION))
-
-    def _on_mission_item(self, msg: Message) -> None:
-        rx = self._rx
-        if rx is None:
-            self._mission_ack(msg, mavlink.MAV_MISSION_ERROR)   # ArduPilot: item outside an upload
-            return
-        if msg.seq != rx.next_seq:
-            self._mission_ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE)
-            return
-        if (msg.get_srcSystem(), msg.get_srcComponent()) != (rx.sysid, rx.compid):
-            self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
-            return
-        result = self._check_item(msg)
-        if result != mavlink.MAV_MISSION_ACCEPTED:
-            self._rx, self.upload_state = None, UploadState.IDLE
-            self._mission_ack(msg, result)
-            return
-        self.received_item_types[msg.get_type()] += 1
-        rx.items.append(_as_item_int(msg))
-        rx.last_receive = time.monotonic()
-        if rx.next_seq == rx.count:
-            self._finish_upload(msg)
-        else:
-            self._request_next()
-
-    def _check_item(self, msg: Message) -> int:
-        if msg.seq == self.faults.reject_item_seq:
-            return mavlink.MAV_MISSION_ERROR
-        if msg.seq == 0:
-            return mavlink.MAV_MISSION_ACCEPTED     # home: accepted and ignored
-        if msg.command not in SUPPORTED_MISSION_COMMANDS:
-            return mavlink.MAV_MISSION_UNSUPPORTED
-        for number, value in enumerate((msg.param1, msg.param2, msg.param3, msg.param4), start=1):
-            if math.isnan(value) and not (number == 4 and msg.command in _NAN_PARAM4):  # AP_Mission::sanity_check_params
-                return int(getattr(mavlink, f"MAV_MISSION_INVALID_PARAM{number}"))
-        positional = msg.command < _NAV_LAST and msg.command not in (20, 93)
-        if positional and msg.frame not in _GLOBAL_FRAMES:
-            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
-        if positional and not -90e7 <= _latlon_e7(msg)[0] <= 90e7:
-            return mavlink.MAV_MISSION_INVALID_PARAM5_X
-        if positional and not -180e7 <= _latlon_e7(msg)[1] <= 180e7:
-            return mavlink.MAV_MISSION_INVALID_PARAM6_Y
-        return mavlink.MAV_MISSION_ACCEPTED
-
-    def _finish_upload(self, msg: Message) -> None:
-        assert self._rx is not None
-        self.mission = self._rx.items[1:]
-        self._rx, self.upload_state = None, UploadState.IDLE
-        self.current_seq = 1 if self.mission else 0
-        self.mission_complete = False
-        self._mission_ack(msg, mavlink.MAV_MISSION_ACCEPTED)
-        self._send_mission_current()
-        log.info("mock ASV %d: mission of %d items stored", self.sysid, len(self.mission))
-
-    def _upload_tick(self) -> None:
-        rx = self._rx
-        if rx is None:
-            return
-        now = time.monotonic()
-        if now - rx.last_receive > self.upload_timeout_s:
-            self._rx, self.upload_state = None, UploadState.IDLE
-            self._send(mavlink.MAVLink_mission_ack_message(rx.sysid, rx.compid,
-                                                           mavlink.MAV_MISSION_OPERATION_CANCELLED, _MISSION))
-            self._statustext("Mission upload timeout", mavlink.MAV_SEVERITY_WARNING)
-        elif now - rx.last_request > self.request_resend_s:
-            self._request_next()
-
-    # ---------------------------------------------------------------- mission download / clear / current
-
-    def _on_request_list(self, msg: Message) -> None:
-        if self._rx is not None:
-            self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
-            return
-        self._send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
-                                                         len(self.mission) + 1, _MISSION))
-
-    def _on_item_request(self, msg: Message) -> None:
-        if self._rx is not None:
-            self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
-            return
-        if not 0 <= msg.seq <= len(self.mission):
-            self._send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
-                                                             len(self.mission) + 1, _MISSION))
-            self._mission_ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE)
-            return
-        item = self._home_item() if msg.seq == 0 else self.mission[msg.seq - 1]
-        if msg.get_type() == "MISSION_REQUEST":
-            self._send(_as_legacy_item(item, msg, int(msg.seq == self.current_seq)))
-            return
-        self._send(mavlink.MAVLink_mission_item_int_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), msg.seq, _download_frame(item),
-            item.command, int(msg.seq == self.current_seq), item.autocontinue, item.param1, item.param2,
-            item.param3, item.param4, item.x, item.y, item.z, _MISSION))
-
-    def _home_item(self) -> Message:
-        return mavlink.MAVLink_mission_item_int_message(
-            0, 0, 0, 0, MavCmd.NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, round(self.home.lat_deg * 1e7),
-            round(self.home.lon_deg * 1e7), self.home.alt_m, _MISSION)
-
-    def _on_clear_all(self, msg: Message) -> None:
-        if self._rx is not None and (self._rx.sysid, self._rx.compid) != (msg.get_srcSystem(), msg.get_srcComponent()):
-            self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
-            return
-        self._rx, self.upload_state = None, UploadState.IDLE
-        self.mission, self.current_seq, self.mission_complete = [], 0, False
-        self._mission_ack(msg, mavlink.MAV_MISSION_ACCEPTED)
-
-    def _set_current(self, seq: int) -> bool:
-        if not 1 <= seq <= len(self.mission):
-            self._statustext(f"Mission item {seq} does not exist", mavlink.MAV_SEVERITY_WARNING)
-            return False
-        self.current_seq, self.mission_complete, self._hold_until = seq, False, None
-        self._send_mission_current()
-        return True
-
-    def _on_set_current_msg(self, msg: Message) -> None:
-        self._set_current(msg.seq)
 
     # ---------------------------------------------------------------- commands
 
@@ -694,119 +465,8 @@ class MockASV:
                         self.boat.north_m + reach * math.cos(bearing), 0.0, self.sprinkler.width_m,
                         self.sprinkler.rate_kg_s * dt)
 
-    # ---------------------------------------------------------------- telemetry
-
-    async def _telemetry_loop(self) -> None:
-        while True:
-            await asyncio.sleep(1.0 / self.telemetry_hz)
-            self._send_position()
-
-    async def _slow_loop(self) -> None:
-        while True:
-            await asyncio.sleep(1.0)
-            self._send_heartbeat()
-            self._send_status()
-            self._send_mission_current()
-            self.ardupilot.send_system_time()
-
-    def _boot_ms(self) -> int:
-        return int((time.monotonic() - self._boot) * 1000) & 0xFFFFFFFF
-
-    def _send_heartbeat(self) -> None:
-        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        if self.armed:
-            base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-        if self.mode in ("AUTO", "GUIDED", "RTL"):
-            base |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED
-        status = mavlink.MAV_STATE_ACTIVE           # ArduRover: ACTIVE even disarmed (armed: base_mode & 128)
-        self._send(mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_SURFACE_BOAT, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                                     base, MODES[self.mode], status, 3))
-
-    def _send_position(self) -> None:
-        b, pos, t = self.boat, self.position, self._boot_ms()
-        heading_cdeg = int(math.degrees(b.heading_rad) * 100) % 36000
-        lat, lon = (0, 0) if self.faults.gps_lost else (round(pos.lat_deg * 1e7), round(pos.lon_deg * 1e7))
-        self._send(mavlink.MAVLink_global_position_int_message(t, lat, lon, 0, 0, round(b.ground_n_mps * 100),
-                                                               round(b.ground_e_mps * 100), 0, heading_cdeg))
-        yaw = wrap_pi(b.heading_rad)
-        self._send(mavlink.MAVLink_attitude_message(t, 0.0, 0.0, yaw, 0.0, 0.0, b.yaw_rate_rps))
-        speed = math.hypot(b.ground_e_mps, b.ground_n_mps)
-        throttle = int(100 * abs(b.surge_mps) / self.profile.max_speed_mps)
-        self._send(mavlink.MAVLink_vfr_hud_message(abs(b.surge_mps), speed, heading_cdeg // 100, throttle, 0.0, 0.0))
-        self._send(self._servo_output(t))
-
-    def _servo_output(self, t_ms: int) -> Message:
-        pwm = [self.servos.get(ch, 0) for ch in range(1, 17)]
-        left, right = self._thruster_pwm()
-        pwm[0], pwm[2] = left, right
-        return mavlink.MAVLink_servo_output_raw_message(t_ms * 1000 & 0xFFFFFFFF, 0, *pwm)
-
-    def _thruster_pwm(self) -> tuple[int, int]:
-        if not self.armed:
-            return 1500, 1500
-        surge = self.boat.surge_mps / self.profile.max_speed_mps
-        turn = self.boat.yaw_rate_rps * self.profile.turn_radius_m / self.profile.max_speed_mps
-        return (int(1500 + 500 * max(-1, min(1, surge + turn))), int(1500 + 500 * max(-1, min(1, surge - turn))))
-
-    def _send_status(self) -> None:
-        pct = int(self._battery())
-        volts = int((11.1 + 1.5 * pct / 100) * 1000)
-        sensors = mavlink.MAV_SYS_STATUS_SENSOR_GPS | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-        health = sensors & ~mavlink.MAV_SYS_STATUS_SENSOR_GPS if self.faults.gps_lost else sensors
-        self._send(mavlink.MAVLink_sys_status_message(sensors, sensors, health, 100, volts, 500, pct,
-                                                      0, 0, 0, 0, 0, 0))
-        self._send(mavlink.MAVLink_battery_status_message(0, 0, 0, 2500, [volts] + [65535] * 9, 500, -1, -1, pct))
-        pos = self.position
-        fix, sats = (1, 0) if self.faults.gps_lost else (3, 12)
-        self._send(mavlink.MAVLink_gps_raw_int_message(self._boot_ms() * 1000, fix, round(pos.lat_deg * 1e7),
-                                                       round(pos.lon_deg * 1e7), 0, 90, 150, 0, 0, sats))
-
-    def _send_mission_current(self) -> None:
-        state = (mavlink.MISSION_STATE_NO_MISSION if not self.mission else
-                 mavlink.MISSION_STATE_COMPLETE if self.mission_complete else
-                 mavlink.MISSION_STATE_ACTIVE if self.mode == "AUTO" else mavlink.MISSION_STATE_NOT_STARTED)
-        total = len(self.mission)           # home excluded; ArduRover 4.5.7 says 0 (not UINT16_MAX) for none
-        self._send(mavlink.MAVLink_mission_current_message(self.current_seq, total, state))
-
-    def _send_home(self) -> None:
-        self._send(mavlink.MAVLink_home_position_message(
-            round(self.home.lat_deg * 1e7), round(self.home.lon_deg * 1e7), round(self.home.alt_m * 1000),
-            0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0))
-
 
 # --------------------------------------------------------------------------- helpers
-
-
-def _latlon_e7(msg: Message) -> tuple[float, float]:
-    if msg.get_type() == "MISSION_ITEM":
-        return msg.x * 1e7, msg.y * 1e7
-    return float(msg.x), float(msg.y)
-
-
-def _as_item_int(msg: Message) -> Message:
-    """Store every item as MISSION_ITEM_INT (a legacy MISSION_ITEM is converted)."""
-    if msg.get_type() == "MISSION_ITEM_INT":
-        return msg
-    global_frame = msg.frame in _GLOBAL_FRAMES
-    x = round(msg.x * 1e7) if global_frame else round(msg.x)
-    y = round(msg.y * 1e7) if global_frame else round(msg.y)
-    return mavlink.MAVLink_mission_item_int_message(msg.target_system, msg.target_component, msg.seq, msg.frame,
-                                                    msg.command, 0, msg.autocontinue, msg.param1, msg.param2,
-                                                    msg.param3, msg.param4, x, y, msg.z, _MISSION)
-
-
-def _as_legacy_item(item: Message, request: Message, current: int) -> Message:
-    """ArduPilot answers a legacy MISSION_REQUEST with a legacy MISSION_ITEM (float degrees)."""
-    scale = 1e-7 if item.frame in _GLOBAL_FRAMES else 1.0
-    return mavlink.MAVLink_mission_item_message(
-        request.get_srcSystem(), request.get_srcComponent(), item.seq, _download_frame(item),
-        item.command, current, item.autocontinue, item.param1, item.param2, item.param3, item.param4,
-        item.x * scale, item.y * scale, item.z, _MISSION)
-
-
-def _download_frame(item: Message) -> int:
-    """ArduPilot's frame numbers on download: non-INT, and 0 for a DO item (it stores no frame for those)."""
-    return 0 if item.command >= _NAV_LAST else _DOWNLOAD_FRAME.get(item.frame, item.frame)
 
 
 def _result(ok: bool, failure: int) -> int:
