@@ -30,7 +30,7 @@ DENSE_STREAMS = (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_ATTITUDE_QUATER
                  mav.MAVLINK_MSG_ID_ODOMETRY)
 QUIET_US = 100_000
 #: Resend a command not acknowledged within this many seconds, as MAVSDK does.
-RESEND_S = 1.5
+RESEND_S = 2.0
 
 
 @dataclass
@@ -95,7 +95,7 @@ class Gcs:
             self.current.append(msg.seq)
         return msg
 
-    def expect(self, types: str | tuple[str, ...], timeout_s: float = 5.0, where: Any = None) -> Any:
+    def expect(self, types: str | tuple[str, ...], timeout_s: float = 15.0, where: Any = None) -> Any:
         wanted = (types,) if isinstance(types, str) else types
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
@@ -108,6 +108,13 @@ class Gcs:
         msg = self.expect("HEARTBEAT", timeout_s, where=lambda m: m.get_srcComponent() == 1)
         self.mav.heartbeat_send(mav.MAV_TYPE_GCS, mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)  # the vehicle learns our port
         return msg
+
+    def wait_sim(self, sim_s: float, timeout_s: float = 60.0) -> None:
+        """Let ``sim_s`` simulated seconds pass, counted in the vehicle's heartbeats (one a simulated second):
+        a busy machine slows PX4 SITL down, so wall seconds say nothing."""
+        beats = math.ceil(sim_s) + 1
+        for _ in range(beats):
+            self.expect("HEARTBEAT", timeout_s, where=lambda m: m.get_srcComponent() == 1)
 
     def drain(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -133,7 +140,7 @@ class Gcs:
             self.recv(0.2)
 
     # -- commands -----------------------------------------------------------------------
-    def command(self, cmd: int, *params: float, text_window_s: float = 1.5, timeout_s: float = 6.0) -> Answer:
+    def command(self, cmd: int, *params: float, text_window_s: float = 1.5, timeout_s: float = 20.0) -> Answer:
         """COMMAND_LONG (resent with a higher confirmation while unanswered, as MAVSDK does); the ACK and the
         STATUSTEXTs from sending until ``text_window_s`` after the ACK."""
         p = list(params) + [0.0] * (7 - len(params))
@@ -141,7 +148,7 @@ class Gcs:
         deadline = time.monotonic() + timeout_s
         confirmation, resend_at = 0, 0.0
         while time.monotonic() < deadline:
-            if answer.result is None and time.monotonic() >= resend_at and confirmation < 4:
+            if answer.result is None and time.monotonic() >= resend_at and confirmation < 8:
                 self.mav.command_long_send(self.sysid, 1, cmd, confirmation, *p)
                 confirmation, resend_at = confirmation + 1, time.monotonic() + RESEND_S
             msg = self.recv(0.1)
@@ -172,8 +179,14 @@ class Gcs:
         return self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if on else 0.0, **kw)
 
     def set_param(self, name: str, value: float) -> None:
-        self.mav.param_set_send(self.sysid, 1, name.encode(), value, mav.MAV_PARAM_TYPE_REAL32)
-        self.expect("PARAM_VALUE", 5.0, where=lambda m: m.param_id == name)
+        for attempt in range(3):
+            self.mav.param_set_send(self.sysid, 1, name.encode(), value, mav.MAV_PARAM_TYPE_REAL32)
+            try:
+                self.expect("PARAM_VALUE", 10.0, where=lambda m: m.param_id == name and abs(m.param_value - value) < 1e-3)
+                return
+            except TimeoutError:
+                if attempt == 2:
+                    raise
 
     # -- missions -----------------------------------------------------------------------
     def upload(self, items: list[tuple[int, int, tuple[float, ...], int, int, float]], timeout_s: float = 60.0) -> int:
@@ -222,13 +235,13 @@ class Gcs:
             self.drain(0.2)
             self.mav.mission_clear_all_send(self.sysid, 1, 0)
             try:
-                return int(self.expect("MISSION_ACK", 5.0, where=lambda m: m.mission_type == 0).type)
+                return int(self.expect("MISSION_ACK", 10.0, where=lambda m: m.mission_type == 0).type)
             except TimeoutError:
                 if attempt == attempts - 1:
                     raise
         raise AssertionError("unreachable")
 
-    def mission_current(self, timeout_s: float = 5.0) -> Any:
+    def mission_current(self, timeout_s: float = 15.0) -> Any:
         return self.expect("MISSION_CURRENT", timeout_s)
 
     def set_current(self, seq: int) -> None:

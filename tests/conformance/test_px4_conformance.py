@@ -51,7 +51,7 @@ def test_17_start_texts_end_in_a_tab_and_none_keeps_the_vehicle_from_arming(targ
 def test_01_mission_mode_without_a_mission_on_the_ground_is_accepted(gcs: Gcs) -> None:
     assert gcs.clear() == mav.MAV_MISSION_ACCEPTED
     assert gcs.set_mode("MISSION").result == ACCEPTED
-    gcs.wait_until(lambda: gcs.mode == "MISSION", 5.0, "mode MISSION")
+    gcs.wait_until(lambda: gcs.mode == "MISSION", 15.0, "mode MISSION")
 
 
 def test_02_14_mission_start_without_a_mission_is_denied_with_the_reason_after_the_ack(gcs: Gcs) -> None:
@@ -75,15 +75,15 @@ def test_03_14_arming_in_mission_mode_without_a_mission_is_denied_after_the_ack(
 @pytest.mark.parametrize("mode", ["STABILIZED", "MANUAL", "POSCTL", "TAKEOFF", "RTL", "LAND", "MISSION", "LOITER"])
 def test_04_every_mode_is_accepted_on_the_ground_without_rc(gcs: Gcs, mode: str) -> None:
     assert gcs.set_mode(mode).result == ACCEPTED
-    gcs.wait_until(lambda: gcs.mode == mode, 5.0, f"mode {mode}")
+    gcs.wait_until(lambda: gcs.mode == mode, 15.0, f"mode {mode}")
     assert not gcs.armed
 
 
 def test_05_takeoff_while_disarmed_is_accepted_and_selects_takeoff(gcs: Gcs) -> None:
     answer = gcs.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, NAN, NAN, NAN, NAN)
     assert answer.result == ACCEPTED
-    gcs.wait_until(lambda: gcs.mode == "TAKEOFF", 5.0, "mode TAKEOFF")
-    gcs.drain(1.0)
+    gcs.wait_until(lambda: gcs.mode == "TAKEOFF", 15.0, "mode TAKEOFF")
+    gcs.wait_sim(2.0)
     assert not gcs.armed
 
 
@@ -108,7 +108,7 @@ def test_07_an_unsupported_item_refuses_the_upload_and_the_old_mission_stays(
     assert gcs.upload(good) == mav.MAV_MISSION_ACCEPTED
     first = len(gcs.texts)
     assert gcs.upload([waypoint(target.home, 10, 0), bad, waypoint(target.home, 20, 0)]) == mav.MAV_MISSION_UNSUPPORTED
-    gcs.drain(0.5)
+    gcs.wait_sim(1.0)
     assert "IGN MISSION_ITEM: Invalid item\t" in gcs.texts[first:]
     assert len(gcs.download()) == len(good)
 
@@ -128,10 +128,10 @@ def test_10_the_same_mission_again_keeps_the_current_item_a_new_one_starts_at_th
     first = sortie(target.home)
     other = [waypoint(target.home, 35, 0)] + first[1:]
     assert upload_flagged(gcs, first) == mav.MAV_MISSION_ACCEPTED
-    assert current_after(gcs, lambda: gcs.set_current(4)) == 4
+    assert current_after(gcs, lambda: set_current(gcs, 4)) == 4
     assert current_after(gcs, lambda: upload_flagged(gcs, first)) == 4        # the same again: kept
     assert current_after(gcs, lambda: upload_flagged(gcs, other)) == 0        # another, item 0 flagged: 0
-    assert current_after(gcs, lambda: gcs.set_current(4)) == 4
+    assert current_after(gcs, lambda: set_current(gcs, 4)) == 4
     assert current_after(gcs, lambda: gcs.upload(first)) == 4                 # another, none flagged: kept
     assert current_after(gcs, lambda: gcs.upload(first[:3])) == 2             # ... within the new count
 
@@ -152,10 +152,23 @@ def upload_flagged(gcs: Gcs, items: list[tuple]) -> int:
         gcs.mav.mission_item_int_send(gcs.sysid, 1, msg.seq, frame, command, int(msg.seq == 0), 1, *p, x, y, z, 0)
 
 
-def current_after(gcs: Gcs, action: object) -> int:
+def current_after(gcs: Gcs, action: object, expect: int | None = None) -> int:
+    """MISSION_CURRENT once the action has had 2 simulated seconds to show (it comes once a simulated second)."""
     action()  # type: ignore[operator]
-    gcs.drain(1.5)  # MISSION_CURRENT comes once a simulated second
+    gcs.wait_sim(2.0)
     return int(gcs.mission_current().seq)
+
+
+def set_current(gcs: Gcs, seq: int) -> None:
+    """MISSION_SET_CURRENT, sent again until MISSION_CURRENT shows it (a message, not a command: no ACK)."""
+    for _ in range(5):
+        gcs.set_current(seq)
+        try:
+            gcs.expect("MISSION_CURRENT", 10.0, where=lambda m: m.seq == seq)
+            return
+        except TimeoutError:
+            continue
+    raise TimeoutError(f"MISSION_CURRENT never showed {seq} after MISSION_SET_CURRENT")
 
 
 def test_16_a_do_item_without_coordinates_downloads_as_int32_min_with_the_int_request(gcs: Gcs, target: Target) -> None:
@@ -213,7 +226,7 @@ def test_11_12_13_a_sortie_as_px4_flies_it(target: Target, gcs: Gcs) -> None:
     gcs.set_param("RTL_RETURN_ALT", 15.0)
     gcs.set_param("RTL_DESCEND_ALT", 10.0)
     assert upload_flagged(gcs, items) == mav.MAV_MISSION_ACCEPTED
-    gcs.drain(1.0)
+    gcs.wait_sim(1.0)
     gcs.current.clear()
     gcs.reached.clear()
     assert gcs.arm().result == ACCEPTED
@@ -221,7 +234,7 @@ def test_11_12_13_a_sortie_as_px4_flies_it(target: Target, gcs: Gcs) -> None:
     modes = []
     gcs.wait_until(lambda: record(modes, gcs.mode) and gcs.armed, 10.0, "armed")
     gcs.wait_until(lambda: record(modes, gcs.mode) and not gcs.armed, 240.0, "landed and disarmed")
-    gcs.drain(3.0)
+    gcs.wait_sim(4.0)
     record(modes, gcs.mode)
     final = gcs.mission_current()
     assert gcs.current == [0, 2, 4, 5]
@@ -277,12 +290,12 @@ async def test_10_link_the_same_mission_again_keeps_the_current_item(target: Tar
         watch = asyncio.create_task(collect(link, progress))
         # MAVSDK's own mission_raw calls under the link (the link itself sets item 0 after its uploads)
         plugin = link._mission
-        await plugin.upload_mission(to_raw_items(mission_of(target)))
-        await plugin.set_current_mission_item(3)
+        await retried(lambda: plugin.upload_mission(to_raw_items(mission_of(target))))
+        await retried(lambda: plugin.set_current_mission_item(3))
         assert await settled(progress) == (3, 6)
-        await plugin.upload_mission(to_raw_items(mission_of(target)))
+        await retried(lambda: plugin.upload_mission(to_raw_items(mission_of(target))))
         assert await settled(progress) == (3, 6)
-        await plugin.upload_mission(to_raw_items(mission_of(target, n_first=35.0)))
+        await retried(lambda: plugin.upload_mission(to_raw_items(mission_of(target, n_first=35.0))))
         assert await settled(progress) == (0, 6)
         watch.cancel()
     finally:
@@ -316,7 +329,7 @@ async def test_13_link_a_sortie_ends_at_the_rtl_item_disarmed_in_mission_mode(ta
         states: list[tuple[str, bool]] = []
         watch = asyncio.create_task(collect(link, progress))
         follow = asyncio.create_task(collect_states(link, states))
-        await link.upload_mission(mission_of(target))
+        await retried(lambda: link.upload_mission(mission_of(target)))
         await link.arm()
         await link.start_mission()
         async with asyncio.timeout(240.0):
@@ -343,7 +356,19 @@ async def collect_states(link: Px4Link, out: list[tuple[str, bool]]) -> None:
             out.append((state.mode, state.armed))
 
 
-async def settled(progress: list[tuple[int, int]], wait_s: float = 2.0) -> tuple[int, int] | None:
+async def retried(call: object, attempts: int = 3) -> object:
+    """A MAVSDK transfer, once more when it timed out: MAVSDK's own transfer timeouts are a few wall seconds,
+    and a busy machine can stall PX4 SITL that long (the result is then the same: the vehicle keeps its mission)."""
+    for attempt in range(attempts):
+        try:
+            return await call()  # type: ignore[operator]
+        except Exception as exc:  # MissionRawError TIMEOUT, or the link's LinkTimeout
+            if "TIMEOUT" not in repr(exc).upper() or attempt == attempts - 1:
+                raise
+    raise AssertionError("unreachable")
+
+
+async def settled(progress: list[tuple[int, int]], wait_s: float = 4.0) -> tuple[int, int] | None:
     """The mission progress once it has had ``wait_s`` seconds to arrive."""
     deadline = time.monotonic() + wait_s
     while time.monotonic() < deadline:
