@@ -34,18 +34,17 @@ from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from groundstation.errors import CommandDenied, LinkError, LinkTimeout, MissionRejected
+from groundstation.errors import CommandDenied, LinkError, LinkTimeout
 from groundstation.links import asv_params, asv_telemetry
 from groundstation.links.asv_endpoint import AddressBinding, Endpoint
 from groundstation.links.asv_config import LINK_TRANSITIONS, Address, AsvLinkConfig, LinkState
 from groundstation.links.asv_params import GcsFailsafe
 from groundstation.links.asv_signing import SigningStore, install_key, key_from_passphrase
 from groundstation.links.asv_telemetry import MissionProgress
-from groundstation.links.asv_transfer import (Mailbox, RetransmitTimer, TransferState, Upload, download_items,
-                                              exchange, rejected)
+from groundstation.links.asv_transfer import (Mailbox, RetransmitTimer, TransferState, download_items, exchange,
+                                              upload_verified)
 from groundstation.links.asv_wire import (MISSION_TYPE, MODE_NAMES, ROVER_MODES, Message, check_mission,
-                                          command_name, denied, first_difference, home_item, same_item,
-                                          short_legs)
+                                          command_name, denied, same_item, short_legs)
 from groundstation.model import NAN, GeoPoint, MavCmd, Mission, MissionItem, VehicleState
 
 __all__ = ["AsvLink", "AsvLinkConfig", "GcsFailsafe", "LinkState", "MissionProgress", "RetransmitTimer", "ROVER_MODES",
@@ -346,7 +345,7 @@ class AsvLink:
             self._require_vehicle("upload a mission")
             await asv_params.check_servo_channels(self, mission)
             async with self._mission_lock:
-                await self._upload_while_booting(mission)
+                await upload_verified(self, mission)
         except BaseException:
             self.transfer_state = TransferState.FAILED
             raise
@@ -354,37 +353,6 @@ class AsvLink:
         self.progress = MissionProgress.of(mission)
         self.finish_note = ""
         self.finished = asyncio.Event()
-
-    async def _upload_while_booting(self, mission: Mission) -> None:
-        """ArduRover answers NO_SPACE ("Only 0 items are supported") until its storage is up, ~1 s after boot."""
-        deadline = time.monotonic() + self.config.transfer_timeout_s
-        while True:
-            try:
-                return await self._upload_and_verify(mission)
-            except MissionRejected as exc:
-                booting = any("Only 0 items" in text for text in self.recent_status(2.0))
-                if exc.result != "NO_SPACE" or not booting or time.monotonic() > deadline:
-                    raise
-                log.info("%s is still starting (it stores 0 items yet): upload again in 1 s", self.vehicle_id)
-            await asyncio.sleep(1.0)
-
-    async def _upload_and_verify(self, mission: Mission) -> None:
-        upload = Upload(self, (home_item(mission.home),) + mission.items)
-        acked = await upload.run()
-        self.transfer_state = TransferState.VERIFYING
-        held = await download_items(self)
-        diff = first_difference(mission.items, held[1:])
-        if diff is None:
-            self._publish({"mission_count": len(mission.items)})
-            return
-        if acked is False and upload.last_error is not None:  # the vehicle really refused the last item
-            raise rejected(self.vehicle_id, upload.last_error,
-                           f"upload (at item {len(mission.items)} of {len(mission.items)})")
-        reason = "accepted" if acked else "did not confirm"
-        raise MissionRejected(
-            f"{self.vehicle_id} {reason} the upload but holds a different mission (first difference at item "
-            f"{diff + 1} of {len(mission.items)}; it holds {len(held) - 1} items): the mission is NOT "
-            "uploaded; retry, and do not start the boat before a successful upload", result="VERIFY_MISMATCH")
 
     async def download_mission(self) -> Mission:
         """The mission the boat holds now (its home from seq 0)."""

@@ -19,6 +19,7 @@ target and timer; they hold no state of their own beyond one transfer.
 from __future__ import annotations
 
 import asyncio
+import logging
 import time
 from collections.abc import Callable
 from enum import Enum
@@ -27,12 +28,14 @@ from typing import TYPE_CHECKING
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.errors import LinkTimeout, MissionRejected
-from groundstation.links.asv_wire import (_MISSION_ADVICE, MISSION_TYPE, REQUESTS, Message, item_from_wire,
-                                          item_to_wire, item_with_seq, mission_result_name)
-from groundstation.model import MissionItem
+from groundstation.links.asv_wire import (_MISSION_ADVICE, MISSION_TYPE, REQUESTS, Message, first_difference,
+                                          home_item, item_from_wire, item_to_wire, item_with_seq, mission_result_name)
+from groundstation.model import Mission, MissionItem
 
 if TYPE_CHECKING:
     from groundstation.links.asv import AsvLink
+
+log = logging.getLogger(__name__)
 
 
 class TransferState(Enum):
@@ -243,3 +246,39 @@ def rejected(vehicle_id: str, code: int, what: str) -> MissionRejected:
     advice = _MISSION_ADVICE.get(name, "check the mission items and the vehicle's messages")
     return MissionRejected(f"{vehicle_id} rejected the mission {what}: {name}; {advice}. "
                            "The vehicle keeps its previous mission.", result=name)
+
+
+async def upload_verified(link: AsvLink, mission: Mission) -> None:
+    """Upload (home as seq 0) and verify by download; raise on any difference.
+
+    ArduRover answers NO_SPACE ("Only 0 items are supported") until its storage is up, ~1 s after boot: retried.
+    """
+    deadline = time.monotonic() + link.config.transfer_timeout_s
+    while True:
+        try:
+            return await _upload_and_verify(link, mission)
+        except MissionRejected as exc:
+            booting = any("Only 0 items" in text for text in link.recent_status(2.0))
+            if exc.result != "NO_SPACE" or not booting or time.monotonic() > deadline:
+                raise
+            log.info("%s is still starting (it stores 0 items yet): upload again in 1 s", link.vehicle_id)
+        await asyncio.sleep(1.0)
+
+
+async def _upload_and_verify(link: AsvLink, mission: Mission) -> None:
+    upload = Upload(link, (home_item(mission.home),) + mission.items)
+    acked = await upload.run()
+    link.transfer_state = TransferState.VERIFYING
+    held = await download_items(link)
+    diff = first_difference(mission.items, held[1:])
+    if diff is None:
+        link._publish({"mission_count": len(mission.items)})
+        return
+    if acked is False and upload.last_error is not None:  # the vehicle really refused the last item
+        raise rejected(link.vehicle_id, upload.last_error,
+                       f"upload (at item {len(mission.items)} of {len(mission.items)})")
+    reason = "accepted" if acked else "did not confirm"
+    raise MissionRejected(
+        f"{link.vehicle_id} {reason} the upload but holds a different mission (first difference at item "
+        f"{diff + 1} of {len(mission.items)}; it holds {len(held) - 1} items): the mission is NOT "
+        "uploaded; retry, and do not start the boat before a successful upload", result="VERIFY_MISMATCH")
