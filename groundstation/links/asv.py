@@ -288,6 +288,11 @@ class AsvLink:
         now = time.monotonic()
         return [text for t, sev, text in self.status_texts if now - t <= within_s and sev <= max_severity]
 
+    def vehicle_says(self, within_s: float = 10.0) -> str:
+        """The boat's latest warning (else latest STATUSTEXT) of the last ``within_s`` seconds ('' when none)."""
+        texts = self.recent_status(within_s, _REASON_SEVERITY) or self.recent_status(within_s)
+        return texts[-1] if texts else ""
+
     def _on_servos(self, msg: Message) -> dict[str, Any]:
         self.servo_pwm = {ch: int(getattr(msg, f"servo{ch}_raw", 0)) for ch in range(1, 17)}
         return {"sprayer_on": self.servo_pwm.get(self.config.pump_servo, 0) > 1500}

@@ -380,3 +380,11 @@ async def test_connect_without_a_vehicle_times_out_clearly() -> None:
 def test_signing_key_must_be_32_bytes() -> None:
     with pytest.raises(Exception, match="32 bytes"):
         AsvLinkConfig(signing_key=b"short")
+
+
+async def test_vehicle_says_gives_the_boats_latest_warning() -> None:
+    faults = AsvFaults(deny_commands={int(MavCmd.COMPONENT_ARM_DISARM): "DENIED"}, deny_reason="PreArm: Safety switch")
+    async with boat(faults=faults) as (link, _):
+        with pytest.raises(CommandDenied):
+            await link.arm()
+        assert link.vehicle_says() == "PreArm: Safety switch"
