@@ -250,6 +250,13 @@ class Px4Link:
         home = self.home or GeoPoint(NAN, NAN)
         return Mission(self.vehicle_id, "uav", home, tuple(from_raw_item(r) for r in got))
 
+    async def remember_mission(self, mission: Mission) -> bool:
+        """After a restart of this link: the mission uploaded before; True when the vehicle still holds it
+        (then its sprayer items are known again)."""
+        self._uploaded = to_raw_items(mission)
+        await self.download_mission()
+        return self._spray_table is not None
+
     async def clear_mission(self) -> None:
         plugin = self._require(self._mission)
         self._spray_table = None

@@ -1,5 +1,9 @@
 """Links for configured vehicles: a PX4 UAV over MAVSDK, an ArduPilot / PX4 boat over pymavlink.
 
+The UAV's link runs in its own supervised process by default (``links/isolated.py``; ``isolated = false``
+under the vehicle's ``[[vehicles]]`` runs it in the service's process): MAVSDK 4 runs in-process, and a
+crash of it must not take the service and the other vehicle down.
+
 URLs: UAV - any MAVSDK connection URL (``udpin://0.0.0.0:14540`` for PX4 SITL / a telemetry
 radio bridge); ASV - ``udpin:HOST:PORT`` to listen like a GCS (default ``udpin:0.0.0.0:14541``)
 or ``udpout:HOST:PORT`` to send to the boat first.
@@ -23,9 +27,15 @@ def _host_port(text: str, url: str) -> tuple[str, int]:
 
 def make_link(vehicle: VehicleConfig) -> Any:
     if vehicle.kind == "uav":
+        url = vehicle.url or "udpin://0.0.0.0:14540"
+        if vehicle.isolated:
+            from groundstation.links.isolated import IsolatedLink
+
+            return IsolatedLink(vehicle.vehicle_id, "uav", "groundstation.links.px4:Px4Link",
+                                {"vehicle_id": vehicle.vehicle_id, "url": url})
         from groundstation.links.px4 import Px4Link
 
-        return Px4Link(vehicle.vehicle_id, vehicle.url or "udpin://0.0.0.0:14540")
+        return Px4Link(vehicle.vehicle_id, url)
     from groundstation.links.asv import AsvLink, AsvLinkConfig
     from groundstation.links.asv_signing import signing_options
 
