@@ -71,6 +71,8 @@ class VehicleConfig:
     #: next to it in FILE.state.json, for replay protection across restarts). Not both.
     signing_key: str | None = None
     signing_key_file: str | None = None
+    #: UAV: run the link (MAVSDK, in-process in mavsdk 4) in its own supervised process (links/isolated.py).
+    isolated: bool = True
 
 
 @dataclass(frozen=True)
