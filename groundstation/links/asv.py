@@ -281,6 +281,7 @@ class AsvLink:
         self.status_texts.append((time.monotonic(), int(msg.severity), text))
         if self.progress.on_text(text):
             self._loop_complete()
+            return {"mission_current": self.progress.count}
         return {}
 
     def recent_status(self, within_s: float = 2.0, max_severity: int = mavlink.MAV_SEVERITY_DEBUG) -> list[str]:
@@ -304,9 +305,14 @@ class AsvLink:
         return {}
 
     def _on_mission_current(self, msg: Message) -> dict[str, Any]:
+        """Progress; once the boat says this mission is COMPLETE, ``mission_current`` reads its item count: ArduRover
+        keeps showing the last waypoint's seq (DO items after it are never current), the service waits for the count."""
         if self.progress.on_current(msg):
             self._loop_complete()
-        return asv_telemetry.on_mission_current(msg)
+        changes = asv_telemetry.on_mission_current(msg)
+        if self.progress.complete:
+            changes["mission_current"] = self.progress.count
+        return changes
 
     def _on_item_reached(self, msg: Message) -> dict[str, Any]:
         self.progress.on_reached(msg)

@@ -388,3 +388,20 @@ async def test_vehicle_says_gives_the_boats_latest_warning() -> None:
         with pytest.raises(CommandDenied):
             await link.arm()
         assert link.vehicle_says() == "PreArm: Safety switch"
+
+
+async def test_a_finished_loop_reads_as_the_last_item_and_ends_held_and_disarmed() -> None:
+    """ArduRover never makes the DO items after the last waypoint current: the link reports the count at the end."""
+    servo = MissionItem(int(MavCmd.DO_SET_SERVO), int(MavFrame.MISSION), 10, 1100)
+    aim = MissionItem(int(MavCmd.DO_SET_SERVO), int(MavFrame.MISSION), 9, 1500)
+    mission = Mission("asv1", "asv", HOME, loop_mission(radius_m=40.0, n=3).items + (aim, servo))
+    async with boat(speed_factor=40.0) as (link, mock):
+        await link.upload_mission(mission)
+        await link.start_mission()
+        await asyncio.wait_for(link.finished.wait(), 30)
+        counts = link.snapshot.mission_current
+        await asyncio.sleep(0.2)
+        assert (mock.mode, mock.armed) == ("HOLD", False)
+        assert mock.servos[10] == 1100 and mock.servos[9] == 1500      # the second one sent by the link
+    assert counts == len(mission.items) == 5
+    assert link.progress.reached == [1, 2, 3] and "HOLD and disarmed" in link.finish_note

@@ -177,12 +177,14 @@ async def test_the_border_loop_is_flown_on_real_ardurover(rover) -> None:
             track.pump.add(link.servo_pwm[PUMP])
         finally:
             recorder.cancel()
+        here = FRAME.to_enu(link.snapshot.lon_deg, link.snapshot.lat_deg)
         home = (await link.download_mission()).home                # set by now (the upload may precede it)
         texts = [t for _, _, t in link.status_texts]
     do_frames = {item.frame for item in held.items if item.command == MavCmd.DO_SET_SERVO}
     assert do_frames == {0}                                       # sent in frame 2, stored without a frame
-    # item 0 is the boat's own home (where it was armed; a disarmed Rover moves its home with it), not ours
-    assert math.dist(FRAME.to_enu(home.lon_deg, home.lat_deg), start) < 20.0
+    # item 0 is the boat's own home (where it was armed; a disarmed Rover moves its home along with it), not ours
+    home_enu = FRAME.to_enu(home.lon_deg, home.lat_deg)
+    assert min(math.dist(home_enu, start), math.dist(home_enu, here)) < 20.0, (home_enu, start, here)
     assert set(navs) <= set(link.progress.reached), (navs, link.progress.reached)
     assert "HOLD and disarmed" in link.finish_note
     assert "Mission Complete" in texts

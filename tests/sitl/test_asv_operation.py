@@ -1,0 +1,168 @@
+"""The acceptance run of issue #16: a whole ``serve`` operation with ``auto = true`` and both autopilots real.
+
+uav1 is real PX4 v1.16 SITL (instance 0, ``--speed 4``) at ``udpin://0.0.0.0:14540``; asv1 is real
+ArduRover 4.5.7 SITL (``--sysid 2 --speed 4 --out udpclient:127.0.0.1:14541``) at
+``udpin:0.0.0.0:14541``, with the sprinkler aim on servo 9 and the pump on servo 10. The slick is
+``thesis-blob``. The boat's loop is judged from ArduRover's OWN telemetry, taken from its SERIAL1
+(``--serial1 udpclient`` to a port of this test), never from the service: every waypoint of the
+mission it was given reached (MISSION_ITEM_REACHED), never closer than 5 m to the oil while in
+AUTO, and the slick surrounded (one turn round it). These are the fixed ports the issue names.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from shapely.geometry import Point, shape
+
+import sitl_support
+from groundstation.geo import LocalFrame
+from service_kit import ServiceProcess, toml_config, wait_for
+from sitl_support import start_ardurover, start_px4
+from support import SCENARIOS, free_tcp_port, free_udp_port
+
+pytestmark = [pytest.mark.asv]
+
+TOKEN = "sitl-asv-operation-token-0123456789"
+M_PER_DEG = 111_320.0
+SLICK = SCENARIOS / "thesis-blob.geojson"
+
+
+@dataclass
+class BoatTrack:
+    """What ArduRover (system 2) sends on its SERIAL1: positions in AUTO, reached items, modes, servo 10."""
+
+    positions: list[tuple[float, float]] = field(default_factory=list)      # lat, lon while armed in AUTO
+    reached: list[int] = field(default_factory=list)
+    modes: list[tuple[int, bool]] = field(default_factory=list)
+    pump: set[int] = field(default_factory=set)
+    stop: threading.Event = field(default_factory=threading.Event)
+
+    def listen(self, port: int) -> threading.Thread:
+        from pymavlink import mavutil
+
+        conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=254, dialect="ardupilotmega")
+        state = {"auto": False}
+
+        def run() -> None:
+            try:
+                while not self.stop.is_set():
+                    msg = conn.recv_match(blocking=True, timeout=0.5)
+                    if msg is None or msg.get_srcSystem() != 2:
+                        continue
+                    kind = msg.get_type()
+                    if kind == "HEARTBEAT":
+                        mode = (int(msg.custom_mode), bool(msg.base_mode & 128))
+                        state["auto"] = mode == (10, True)
+                        if not self.modes or self.modes[-1] != mode:
+                            self.modes.append(mode)
+                    elif kind == "GLOBAL_POSITION_INT" and state["auto"]:
+                        self.positions.append((msg.lat * 1e-7, msg.lon * 1e-7))
+                    elif kind == "MISSION_ITEM_REACHED" and msg.seq not in self.reached:
+                        self.reached.append(int(msg.seq))
+                    elif kind == "SERVO_OUTPUT_RAW":
+                        self.pump.add(int(msg.servo10_raw))
+            finally:
+                conn.close()
+
+        thread = threading.Thread(target=run, name="ardurover-serial1", daemon=True)
+        thread.start()
+        return thread
+
+
+def winding_turns(points: list[tuple[float, float]], centre: tuple[float, float]) -> float:
+    angles = [math.atan2(n - centre[1], e - centre[0]) for e, n in points]
+    return abs(sum((b - a + math.pi) % (2 * math.pi) - math.pi for a, b in zip(angles, angles[1:]))) / (2 * math.pi)
+
+
+async def _connected(client: httpx.AsyncClient) -> bool:
+    try:
+        links = (await client.get("/api/health")).json()["vehicles"]
+    except httpx.HTTPError:
+        return False
+    return bool(links) and all(v == "connected" for v in links.values())
+
+
+@pytest.mark.timeout(600)
+async def test_whole_auto_operation_with_real_px4_and_real_ardurover_flies_the_boats_loop(tmp_path: Path) -> None:
+    if not SLICK.exists():
+        pytest.skip(f"shared scenario not found: {SLICK}")
+    slick_fc = json.loads(SLICK.read_text())
+    slick = shape(slick_fc["features"][0]["geometry"])
+    minx, miny, maxx, _ = slick.bounds
+    lon_c = (minx + maxx) / 2.0
+    uav_home = (miny - 200.0 / M_PER_DEG, lon_c)
+    asv_home = (miny - 60.0 / M_PER_DEG, lon_c + 80.0 / (M_PER_DEG * math.cos(math.radians(miny))))
+
+    track, track_port = BoatTrack(), free_udp_port()
+    listener = track.listen(track_port)
+    px4 = start_px4(tmp_path / "px4", uav_home, speed=4.0, instance=0, owner=__name__)
+    boat = start_ardurover(tmp_path / "ardurover", asv_home, "udpclient:127.0.0.1:14541", speed=4.0, sysid=2,
+                           owner=__name__, extra=("--serial1", f"udpclient:127.0.0.1:{track_port}"))
+    port = free_tcp_port()
+    config_path = tmp_path / "groundstation.toml"
+    config_path.write_text(toml_config({"port": port, "data_dir": str(tmp_path / "data"), "token": TOKEN,
+                                        "auto": True}, [
+        {"vehicle_id": "uav1", "kind": "uav", "url": "udpin://0.0.0.0:14540"},
+        {"vehicle_id": "asv1", "kind": "asv", "url": "udpin:0.0.0.0:14541", "sprinkler_aim_channel": 9,
+         "pump_channel": 10}]))
+    service = ServiceProcess(config_path, f"http://127.0.0.1:{port}", tmp_path / "service.log")
+    started = time.monotonic()
+    try:
+        service.start()
+        async with httpx.AsyncClient(base_url=service.url, headers={"Authorization": f"Bearer {TOKEN}"},
+                                     timeout=30.0) as client:
+            await wait_for(lambda: _connected(client), 90, 0.5)
+            r = await client.post("/api/spills", json=slick_fc)
+            assert r.status_code == 201, r.text
+            r = await client.post("/api/operation/plan", json={"spill_id": r.json()["id"]})
+            assert r.status_code == 200, r.text
+
+            async def ended() -> dict[str, Any] | None:
+                op = (await client.get("/api/operation")).json()
+                return op if op["state"] in ("completed", "failed") or op.get("held") else None
+            try:
+                op = await wait_for(ended, 480, 1.0)
+            except asyncio.TimeoutError:
+                op = (await client.get("/api/operation")).json()
+            events = (await client.get("/api/events", params={"limit": 10000})).json()
+            story = "\n".join(f"{e['kind']}: {e['message']}" for e in events if e["kind"] != "resync")
+            missions = (await client.get("/api/missions", params={"plan_id": op.get("plan_id")})).json()
+            asv_missions = [m for m in missions if m["vehicle_id"] == "asv1"]
+            flown = (await client.get(f"/api/missions/{asv_missions[-1]['id']}")).json() if asv_missions else {}
+        # the boat's own telemetry: wait until the link has made it safe (HOLD, disarmed) after the loop
+        deadline = time.monotonic() + 120
+        while not (track.modes and track.modes[-1] == (4, False) and track.reached) and time.monotonic() < deadline:
+            await asyncio.sleep(0.5)
+        frame = LocalFrame(slick.centroid.y, slick.centroid.x)
+        oil = frame.geom_to_enu(slick)
+        pts = [tuple(map(float, frame.to_enu(lon, lat))) for lat, lon in track.positions]
+        clearance = min(oil.distance(Point(p)) for p in pts) if pts else float("nan")
+        turns = winding_turns(pts, (oil.centroid.x, oil.centroid.y)) if pts else 0.0
+        print(f"operation {op.get('state')} in {time.monotonic() - started:.0f} s; ArduRover reached {track.reached}; "
+              f"min clearance {clearance:.1f} m; {turns:.2f} turns; pump {sorted(track.pump)}; "
+              f"modes {track.modes[-6:]}")
+        assert op["state"] == "completed", f"operation {op}\n{story}\n{service.log_tail(40)}"
+        waypoints = flown.get("flown_waypoints") or flown.get("planned_waypoints") or []
+        assert waypoints and len(track.reached) >= len(waypoints), (len(waypoints), track.reached)
+        assert max(track.reached) <= flown["count"]
+        assert clearance >= 5.0
+        assert turns >= 0.95
+        assert 1900 in track.pump and track.modes[-1] == (4, False)
+    finally:
+        service.stop()
+        track.stop.set()
+        listener.join(5)
+        for pilot in (boat, px4):
+            pilot.stop()
+            sitl_support.RUNNING.get(__name__, []).remove(pilot)
+
