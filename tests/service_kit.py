@@ -55,3 +55,59 @@ async def wait_for(predicate: Callable[[], Any], timeout_s: float = 60.0, every_
             await asyncio.sleep(every_s)
 
     return await asyncio.wait_for(loop(), timeout_s)
+
+
+def toml_config(config: dict[str, Any], vehicles: list[dict[str, Any]]) -> str:
+    """A ``groundstation serve --config`` file: top-level keys, then one ``[[vehicles]]`` table each."""
+    import json
+
+    lines = [f"{k} = {json.dumps(v)}" for k, v in config.items()]
+    for v in vehicles:
+        lines += ["", "[[vehicles]]", *[f"{k} = {json.dumps(x)}" for k, x in v.items()]]
+    return "\n".join(lines) + "\n"
+
+
+class ServiceProcess:
+    """``python -m groundstation serve --config FILE`` as a real process (its output in ``log_path``)."""
+
+    def __init__(self, config_path: Any, url: str, log_path: Any) -> None:
+        self.config_path, self.url, self.log_path = config_path, url, log_path
+        self.proc: Any = None
+
+    def start(self) -> None:
+        import os
+        import subprocess
+        import sys
+        from pathlib import Path
+
+        root = Path(__file__).resolve().parents[1]
+        log = open(self.log_path, "ab")
+        self.proc = subprocess.Popen([sys.executable, "-m", "groundstation", "serve", "--config",
+                                      str(self.config_path)], cwd=root, stdout=log, stderr=log,
+                                     env={**os.environ, "PYTHONUNBUFFERED": "1"})
+        log.close()
+
+    def kill9(self) -> None:
+        import os
+        import signal
+
+        os.kill(self.proc.pid, signal.SIGKILL)
+        self.proc.wait(10)
+
+    def stop(self) -> None:
+        import subprocess
+
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(15)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+
+    def log_tail(self, lines: int = 80) -> str:
+        try:
+            with open(self.log_path, errors="replace") as f:
+                return "".join(f.readlines()[-lines:])
+        except OSError:
+            return ""

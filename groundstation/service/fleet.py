@@ -219,16 +219,18 @@ class Fleet:
         run = handle.run
         if handle.mission_id is None or run is None or run.mission_id != handle.mission_id:
             return
-        row = self.store.missions.get(handle.mission_id)
+        row = self.store.missions.brief(handle.mission_id)
         if row["status"] not in (MissionStatus.RUNNING.value, MissionStatus.PAUSED.value):
             return
         if run.recovering:
             self._catch_up(handle, run, row, state)
             return
         finished = run.observe(state) and row["status"] == MissionStatus.RUNNING.value
-        for failsafe in run.failsafes(state):
+        failsafes = run.failsafes(state)
+        for failsafe in failsafes:
             self._failsafe(handle, row, failsafe)
-        row = self.store.missions.get(handle.mission_id)
+        if failsafes:
+            row = self.store.missions.brief(handle.mission_id)
         changes: dict[str, Any] = {}
         if run.current != row["current"] and run.current >= 0:
             changes["current"] = run.current

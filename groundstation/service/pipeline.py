@@ -109,6 +109,7 @@ class Operation:
         self.error: str | None = None
         #: Why the operation waits for the operator (a sortie interrupted, a restart ...); None: it does not.
         self.held: str | None = None
+        self._waiting_start: int | None = None   # a mission uploaded, not started, when the service stopped
         self.target: tuple[float, float] | None = None
         self._in_view = 0
         self._rest_at: tuple[float, float, float] | None = None
@@ -132,6 +133,7 @@ class Operation:
             raise StateError(f"the operation is {self.state.value}; it cannot go to {new.value} now")
         self.state = new
         self.times[new.value] = round(time.monotonic() - self.started, 3)
+        self._save()
         self.services.fleet.event("operation", message, data={"state": new.value, "plan_id": self.plan_id})
         self.services.bus.publish("progress", {"task": "operation", "state": new.value, "message": message})
         self._wake.set()
@@ -140,7 +142,49 @@ class Operation:
         self.error = str(exc)
         log.warning("operation failed: %s", exc)
         self.state = OperationState.FAILED
+        self._save()
         self.services.fleet.event("alert", f"operation failed: {exc}", data={"state": "failed"})
+
+    # ---------------------------------------------------------------- persistence (a restart continues)
+    def _save(self) -> None:
+        self.services.store.operations.save(self.state.value, {
+            "spill_id": self.spill_id, "plan_id": self.plan_id, "error": self.error, "held": self.held,
+            "target": list(self.target) if self.target else None, "times_s": self.times,
+            "from_camera": self._from_camera})
+
+    def restore(self) -> None:
+        """After a restart (``kill -9`` included): take up the operation where it was stored.
+
+        RUNNING goes on: the vehicles' re-sync catches up what their missions did meanwhile (from their
+        own state), then the next sorties follow as before. A mission uploaded but not yet started holds the
+        operation (saying so): the service does not start a vehicle it did not see take the mission.
+        AWAITING_APPROVAL and PLANNING go on as they were. SURVEYING / MAPPING cannot: the camera's frames
+        are gone, so the operation fails saying why (survey again)."""
+        row = self.services.store.operations.load()
+        if row is None:
+            return
+        data = row["data"]
+        self.state = OperationState(row["state"])
+        self.spill_id, self.plan_id, self.error = data.get("spill_id"), data.get("plan_id"), data.get("error")
+        self.target = tuple(data["target"]) if data.get("target") else None
+        self.times, self._from_camera = dict(data.get("times_s") or {}), bool(data.get("from_camera"))
+        self.held = data.get("held")
+        message = f"operation restored after a restart: {self.state.value}" + (
+            f", plan {self.plan_id}" if self.plan_id else "")
+        if self.state in (_S.SURVEYING, _S.MAPPING):
+            self.error = (f"the service restarted while {self.state.value}: the camera's frames of the slick are "
+                          "gone; survey again (the UAV holds the survey mission it was given)")
+            self.state = OperationState.FAILED
+            self._save()
+            message += f"; cannot go on: {self.error}"
+        elif self.state == _S.RUNNING:
+            waiting = [m for m in self.services.store.missions.list(plan_id=self.plan_id) if m["status"] == "uploaded"]
+            if waiting:
+                self._waiting_start = waiting[0]["id"]
+                self._hold(f"mission {waiting[0]['id']} ({waiting[0]['vehicle_id']}) was uploaded but not started "
+                           "when the service stopped; start it to go on")
+        self.services.fleet.event("operation", message, data={"state": self.state.value, "plan_id": self.plan_id,
+                                                              "restored": True})
 
     # ---------------------------------------------------------------- operator actions
     async def survey(self, lat_deg: float, lon_deg: float, who: str = WHO) -> dict[str, Any]:
@@ -188,6 +232,7 @@ class Operation:
 
     # ---------------------------------------------------------------- the loop
     async def run(self) -> None:
+        self.restore()
         while True:
             try:
                 await self._step()
@@ -347,8 +392,13 @@ class Operation:
 
     async def _next_sorties(self, missions: list[dict[str, Any]]) -> None:
         """A vehicle that finished a sortie while the plan has more for it: upload and start the next."""
-        if not any(m["status"] in ("interrupted", "aborted", "superseded") for m in missions):
+        waiting = [m for m in missions if m["id"] == self._waiting_start and m["status"] == "uploaded"]
+        if waiting:
+            return                                  # held since the restart until the operator starts it
+        self._waiting_start = None
+        if self.held and not any(m["status"] in ("interrupted", "aborted", "superseded") for m in missions):
             self.held = None
+            self._save()
         for vehicle_id in sorted({m["vehicle_id"] for m in missions}):
             mine = [m for m in missions if m["vehicle_id"] == vehicle_id]
             busy = any(m["status"] in ("uploaded", "running", "paused") for m in mine)
@@ -373,6 +423,7 @@ class Operation:
         if self.held == reason:
             return
         self.held = reason
+        self._save()
         self.services.fleet.event("alert", f"operation held: {reason}", data={"state": self.state.value})
 
     def report(self) -> dict[str, Any]:

@@ -1,4 +1,4 @@
-"""SQLite persistence: spills, plans, missions, uploads, events and downsampled tracks.
+"""SQLite persistence: spills, plans, missions, uploads, events, downsampled tracks and the operation.
 
 One file, WAL journal, numbered schema migrations (``PRAGMA user_version``) applied at open.
 Every write commits before it returns, so whatever the service has acknowledged survives a
@@ -67,6 +67,13 @@ MIGRATIONS: tuple[str, ...] = (
     # 3: the mission as last uploaded, when it differs from the plan's (moved with the slick's drift)
     """
     ALTER TABLE missions ADD COLUMN flown TEXT;
+    """,
+    # 4: the operation's state machine (one row), so a restart continues it
+    """
+    CREATE TABLE operation (
+        id INTEGER PRIMARY KEY CHECK (id = 1),
+        state TEXT NOT NULL, updated REAL NOT NULL, data TEXT NOT NULL
+    );
     """,
 )
 
@@ -203,6 +210,11 @@ class Missions:
         return _json_fields(_one(self.db.query("SELECT * FROM missions WHERE id=?", (mission_id,)),
                                  "mission", mission_id), "mission", "flown")
 
+    def brief(self, mission_id: int) -> dict[str, Any]:
+        """status, current and count only (no JSON decoded): read at the vehicle's telemetry rate."""
+        return _one(self.db.query("SELECT id, status, current, count FROM missions WHERE id=?", (mission_id,)),
+                    "mission", mission_id)
+
     def list(self, plan_id: int | None = None, vehicle_id: str | None = None) -> list[dict[str, Any]]:
         sql, args = "SELECT * FROM missions WHERE 1=1", []
         if plan_id is not None:
@@ -273,6 +285,22 @@ class Tracks:
                              "ORDER BY time", (vehicle_id, since))
 
 
+class Operations:
+    """The one operation's state (stage, plan, spill, times ...) as last stepped; committed at every step."""
+
+    def __init__(self, db: Database) -> None:
+        self.db = db
+
+    def save(self, state: str, data: dict[str, Any]) -> None:
+        self.db.execute("INSERT INTO operation(id, state, updated, data) VALUES (1, ?, ?, ?) ON CONFLICT(id) DO "
+                        "UPDATE SET state=excluded.state, updated=excluded.updated, data=excluded.data",
+                        (state, time.time(), json.dumps(data)))
+
+    def load(self) -> dict[str, Any] | None:
+        rows = self.db.query("SELECT * FROM operation WHERE id=1")
+        return _json_fields(rows[0], "data") if rows else None
+
+
 class Store:
     """The repositories over one database file."""
 
@@ -283,6 +311,7 @@ class Store:
         self.missions = Missions(self.db)
         self.events = Events(self.db)
         self.tracks = Tracks(self.db)
+        self.operations = Operations(self.db)
 
     def close(self) -> None:
         self.db.close()

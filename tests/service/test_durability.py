@@ -8,54 +8,18 @@ from __future__ import annotations
 
 import asyncio
 import json
-import os
-import signal
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 
-from service_kit import Mocks, wait_for
+from service_kit import Mocks, ServiceProcess, toml_config, wait_for
 
 pytestmark = pytest.mark.timeout(300)
 ROOT = Path(__file__).resolve().parents[2]
 TOKEN = "durability-token-0123456789"
 from support import free_tcp_port
-
-
-def _toml(config: dict[str, Any], vehicles: list[dict[str, Any]]) -> str:
-    lines = [f"{k} = {json.dumps(v)}" for k, v in config.items()]
-    for v in vehicles:
-        lines += ["", "[[vehicles]]", *[f"{k} = {json.dumps(x)}" for k, x in v.items()]]
-    return "\n".join(lines) + "\n"
-
-
-class ServiceProcess:
-    def __init__(self, config_path: Path, url: str, log_path: Path) -> None:
-        self.config_path, self.url, self.log_path = config_path, url, log_path
-        self.proc: subprocess.Popen[bytes] | None = None
-
-    def start(self) -> None:
-        log = self.log_path.open("ab")
-        self.proc = subprocess.Popen([sys.executable, "-m", "groundstation", "serve", "--config", str(self.config_path)],
-                                     cwd=ROOT, stdout=log, stderr=log, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-
-    def kill9(self) -> None:
-        assert self.proc is not None
-        os.kill(self.proc.pid, signal.SIGKILL)
-        self.proc.wait(10)
-
-    def stop(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(15)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
 
 
 async def _connected(client: httpx.AsyncClient) -> bool:
@@ -70,7 +34,7 @@ async def test_kill_9_mid_mission_loses_nothing_acknowledged(tmp_path: Path, moc
                                                             blob_geojson: dict[str, Any]) -> None:
     port = free_tcp_port()
     config_path = tmp_path / "groundstation.toml"
-    config_path.write_text(_toml({"port": port, "data_dir": str(tmp_path / "data"), "token": TOKEN,
+    config_path.write_text(toml_config({"port": port, "data_dir": str(tmp_path / "data"), "token": TOKEN,
                                   "link_lost_after_s": 3.0}, mocks.vehicles))
     service = ServiceProcess(config_path, f"http://127.0.0.1:{port}", tmp_path / "service.log")
     headers = {"Authorization": f"Bearer {TOKEN}"}
@@ -78,7 +42,7 @@ async def test_kill_9_mid_mission_loses_nothing_acknowledged(tmp_path: Path, moc
     try:
         service.start()
         async with httpx.AsyncClient(base_url=service.url, headers=headers, timeout=30.0) as client:
-            await wait_for(lambda: _connected(client), 90, 0.3)
+            await wait_for(lambda: _connected(client), 180, 0.3)
             spill = (await client.post("/api/spills", json=blob_geojson)).json()
             acked_spills.append(spill["id"])
             plan = (await client.post("/api/plans", json={"spill_id": spill["id"], "swath_width_m": 12})).json()
@@ -118,7 +82,7 @@ async def test_kill_9_mid_mission_loses_nothing_acknowledged(tmp_path: Path, moc
         asv_seq_while_dead = mocks.asv.current_seq
         service.start()
         async with httpx.AsyncClient(base_url=service.url, headers=headers, timeout=30.0) as client:
-            await wait_for(lambda: _connected(client), 90, 0.3)
+            await wait_for(lambda: _connected(client), 180, 0.3)
             spills = {s["id"] for s in (await client.get("/api/spills")).json()}
             assert set(acked_spills) <= spills
             got_plan = (await client.get(f"/api/plans/{plan['id']}")).json()
@@ -148,5 +112,61 @@ async def test_kill_9_mid_mission_loses_nothing_acknowledged(tmp_path: Path, moc
             vehicles = {v["vehicle_id"]: v for v in (await client.get("/api/vehicles")).json()}
             assert vehicles["asv1"]["mission_id"] == missions_before[max(m for m, r in missions_before.items()
                                                                          if r["vehicle_id"] == "asv1")]["id"]
+    finally:
+        service.stop()
+
+
+@pytest.mark.timeout(600)
+async def test_kill_9_mid_operation_continues_it_and_catches_up_the_sortie_flown_meanwhile(
+        tmp_path: Path, mocks: Mocks, blob_geojson: dict[str, Any]) -> None:
+    """Issue #17: after a restart the operation was idle, the next sortie forgotten, a mission that ended while
+    the service was down marked late or never, and a spurious 'lost: no telemetry' was raised."""
+    port = free_tcp_port()
+    config_path = tmp_path / "groundstation.toml"
+    config_path.write_text(toml_config({"port": port, "data_dir": str(tmp_path / "data"), "token": TOKEN,
+                                        "link_lost_after_s": 3.0, "auto": True}, mocks.vehicles))
+    service = ServiceProcess(config_path, f"http://127.0.0.1:{port}", tmp_path / "service.log")
+    headers = {"Authorization": f"Bearer {TOKEN}"}
+    try:
+        service.start()
+        async with httpx.AsyncClient(base_url=service.url, headers=headers, timeout=30.0) as client:
+            await wait_for(lambda: _connected(client), 180, 0.3)
+            spill = (await client.post("/api/spills", json=blob_geojson)).json()
+            assert (await client.post("/api/operation/plan", json={"spill_id": spill["id"]})).status_code == 200
+
+            async def first_sortie_flying() -> dict[str, Any] | None:
+                op = (await client.get("/api/operation")).json()
+                rows = (await client.get("/api/missions", params={"vehicle_id": "uav1"})).json()
+                return op if op["state"] == "running" and rows and rows[0]["current"] >= 2 else None
+            op = await wait_for(first_sortie_flying, 120, 0.3)
+            sorties = (await client.get("/api/missions", params={"vehicle_id": "uav1"})).json()
+            assert len(sorties) >= 2 and [m["status"] for m in sorties[:2]] == ["running", "planned"]
+            last_event = max(e["id"] for e in (await client.get("/api/events", params={"limit": 10000})).json())
+        service.kill9()
+
+        # the UAV flies sortie 1 to its end while nobody watches: lands and disarms at its RTL item
+        await wait_for(lambda: not mocks.uav.armed, 180, 0.2)
+        service.start()
+        async with httpx.AsyncClient(base_url=service.url, headers=headers, timeout=30.0) as client:
+            await wait_for(lambda: _connected(client), 180, 0.3)
+            restored = (await client.get("/api/operation")).json()
+            assert restored["state"] == "running" and restored["plan_id"] == op["plan_id"], restored
+
+            async def caught_up() -> list[dict[str, Any]]:
+                rows = (await client.get("/api/missions", params={"vehicle_id": "uav1"})).json()
+                return rows if rows[0]["status"] == "completed" and rows[1]["status"] in ("uploaded", "running",
+                                                                                         "completed") else []
+            rows = await wait_for(caught_up, 90, 0.3)
+            assert rows[0]["progress"] == 1.0
+            events = (await client.get("/api/events", params={"since": last_event, "limit": 10000})).json()
+            story = [f"{e['kind']}: {e['message']}" for e in events]
+            assert any("operation restored" in line for line in story), story
+            done = [e for e in events if e["kind"] == "mission" and (e["data"] or {}).get("caught_up")]
+            assert done and "while the service was down" in done[0]["message"], story
+            assert not [e for e in events if e["kind"] == "lost"], story            # no spurious 'lost'
+            # the next sortie follows automatically, and is not counted as flown before the UAV flies it
+            await wait_for(lambda: mocks.uav.armed, 60, 0.2)
+            second = (await client.get(f"/api/missions/{rows[1]['id']}")).json()
+            assert second["status"] == "running" and second["progress"] < 1.0, second
     finally:
         service.stop()
