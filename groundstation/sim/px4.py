@@ -37,7 +37,8 @@ from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
 from groundstation.model import STORK_I, GeoPoint, VehicleProfile
 from groundstation.sim.px4_commands import Px4Commands
 from groundstation.sim.px4_flight import Multicopter, Px4Mode, Target
-from groundstation.sim.px4_mission import MissionFaults, Px4MissionManager, StoredItem
+from groundstation.sim.px4_items import StoredItem
+from groundstation.sim.px4_mission import MissionFaults, Px4MissionManager
 from groundstation.sim.px4_run import ALT_ACCEPT_M, MissionRun, MissionState
 from groundstation.sim.px4_telemetry import Px4Telemetry
 from groundstation.sim.transport import DIALECT as mav

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from groundstation.sim.px4_flight import Px4Mode, Target
-from groundstation.sim.px4_mission import StoredItem
+from groundstation.sim.px4_items import StoredItem
 from groundstation.sim.transport import DIALECT as mav
 
 if TYPE_CHECKING:
