@@ -1,19 +1,21 @@
 """A bounded schemathesis run against the real app on a real uvicorn (loopback, real SQLite).
 
 Every operation of the OpenAPI schema gets generated requests, valid and invalid (both generation
-modes), all sent with the token so they reach the routes: the run must find no 5xx, no answer
-outside the declared statuses, content types and response schemas. Bounded for CI: a fixed number
-of examples per operation, a few seconds each (``FUZZ_EXAMPLES`` raises it for a longer hunt).
+modes), all sent with the token so they reach the routes, with the mock UAV and ASV connected (the
+planner and the vehicle commands run for real): the run must find no 5xx and no answer outside the
+declared statuses, content types, headers and response schemas. Bounded for CI: ``FUZZ_EXAMPLES``
+per operation and mode (default 10; raise it for a longer hunt), no shrinking.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import AsyncIterator, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -33,8 +35,8 @@ from groundstation.service.app import build_services, create_app  # noqa: E402
 from groundstation.service.config import config_from_mapping  # noqa: E402
 from groundstation.service.server import running  # noqa: E402
 
-pytestmark = pytest.mark.timeout(240)
-EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "15"))
+pytestmark = pytest.mark.timeout(600)   # about 1-2 min on an idle machine, 5 on a busy one
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "10"))
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 SCENARIO = Path(__file__).resolve().parents[3] / "shared" / "scenarios" / "thesis-blob.geojson"
 
@@ -72,18 +74,53 @@ class ServiceThread:
     async def _serve(self) -> None:
         self._loop = asyncio.get_running_loop()
         self._stop = asyncio.Event()
-        config = config_from_mapping({"data_dir": self.data_dir, "token": TOKEN, "static_dir": None})
-        async with running(create_app(build_services(config, env={}))) as server:
+        async with contextlib.AsyncExitStack() as stack:
+            vehicles = await stack.enter_async_context(mock_vehicles())
+            config = config_from_mapping({"data_dir": self.data_dir, "token": TOKEN, "static_dir": None,
+                                          "vehicles": vehicles})
+            server = await stack.enter_async_context(running(create_app(build_services(config, env={}))))
             self.url = server.url
             self._ready.set()
             await self._stop.wait()
 
 
+@contextlib.asynccontextmanager
+async def mock_vehicles() -> AsyncIterator[list[dict[str, Any]]]:
+    """The project's mock PX4 UAV and mock ArduPilot ASV on loopback UDP: the planner and the
+    vehicle commands are fuzzed against real links, not only the input checks before them."""
+    from dataclasses import replace
+
+    from support import free_udp_port
+
+    from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
+    from groundstation.model import GeoPoint
+    from groundstation.sim.asv import MockASV
+    from groundstation.sim.px4 import MockPX4, Px4Config
+    from groundstation.sim.world import SimClock, World
+
+    uav_port, asv_port = free_udp_port(), free_udp_port()
+    world = World(frame=LocalFrame(LEIXOES_LAT, LEIXOES_LON), clock=SimClock(20.0))
+    uav = MockPX4(world=world, config=replace(Px4Config(), target=("127.0.0.1", uav_port),
+                                              home=GeoPoint(LEIXOES_LAT - 0.0012, LEIXOES_LON - 0.0010, 0.0)))
+    asv = MockASV(target=("127.0.0.1", asv_port), home=GeoPoint(LEIXOES_LAT - 0.0014, LEIXOES_LON - 0.0004, 0.0),
+                  world=world)
+    await uav.start()
+    await asv.start()
+    try:
+        yield [{"vehicle_id": "uav1", "kind": "uav", "url": f"udpin://127.0.0.1:{uav_port}"},
+               {"vehicle_id": "asv1", "kind": "asv", "url": f"udpin:127.0.0.1:{asv_port}"}]
+    finally:
+        await asv.stop()
+        await uav.stop()
+
+
 @pytest.fixture(scope="module")
 def service(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServiceThread]:
     with ServiceThread(tmp_path_factory.mktemp("fuzz") / "data") as svc:
-        if SCENARIO.exists():   # a real spill, so the generated ids meet a record now and then
+        if SCENARIO.exists():   # a real spill and plan, so the generated ids meet records now and then
             r = httpx.post(svc.url + "/api/spills", json=json.loads(SCENARIO.read_text()), headers=AUTH, timeout=30)
+            assert r.status_code == 201, r.text
+            r = httpx.post(svc.url + "/api/plans", json={"spill_id": r.json()["id"]}, headers=AUTH, timeout=120)
             assert r.status_code == 201, r.text
         yield svc
 

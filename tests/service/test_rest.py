@@ -169,3 +169,23 @@ async def test_a_huge_outline_is_refused_without_stalling_the_service(live: Live
     r = await live.post("/api/spills", content=data, headers={"Content-Type": "application/geo+json"})
     assert r.status_code == 413 and "max_json_bytes" in r.json()["message"]
     assert latencies and max(latencies) < 3.0, latencies
+
+
+async def test_a_plan_whose_client_left_is_cancelled(make_service: Any, mocks: Any,
+                                                    blob_geojson: dict[str, Any]) -> None:
+    """Work went on after the client gave up, and was stored: now the plan is dropped when it leaves."""
+    import asyncio
+
+    import httpx
+
+    async with make_service(vehicles=mocks.vehicles) as live:
+        spill = (await live.post("/api/spills", json=blob_geojson)).json()
+        body = {"spill_id": spill["id"], "swath_width_m": 0.5}      # 600 waypoints: a second or more
+        with pytest.raises(httpx.ReadTimeout):
+            await live.post("/api/plans", json=body, timeout=httpx.Timeout(30.0, read=0.1))
+        # the same work again, waited for: when it is stored, the first (started earlier on the other
+        # worker thread) has had its time too; only this one may be stored
+        r = await live.post("/api/plans", json=body, timeout=300)
+        assert r.status_code == 201, r.text
+        await asyncio.sleep(2.0)   # a margin for the first's thread, which runs to its end unstored
+        assert [p["id"] for p in (await live.get("/api/plans")).json()] == [r.json()["id"]]

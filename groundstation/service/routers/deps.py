@@ -60,7 +60,7 @@ def reply(data: Any, status_code: int = 200) -> JSONResponse:
     return _Reply(data, status_code=status_code)
 
 
-async def unless_client_leaves(request: Request, work: Awaitable[T], every_s: float = 0.5) -> T:
+async def unless_client_leaves(request: Request, work: Awaitable[T], every_s: float = 0.25) -> T:
     """``await work``, cancelled when the client disconnects first (its result would reach no one).
 
     Work already handed to a thread runs to its end there (bounded by the planning budget); what
