@@ -141,15 +141,16 @@ class MissionRun:
         if state.mode != last.mode and state.mode in FAILSAFE_MODES and state.mode != self.commanded_mode \
                 and last.mode in flying_modes and last.armed and not ending:
             self._suspect = (state.mode, state.time_s, self.current)
+        landed = last.armed and not state.armed
         if self._suspect is not None:
             mode, since, at = self._suspect
-            if ending or state.mode != mode:
+            if ending or (state.mode != mode and not landed):
                 self._suspect = None
-            elif state.time_s - since >= self.settle_s:
+            elif state.time_s - since >= self.settle_s or landed:    # it landed in the mode it chose
                 self._suspect = None
                 found.append(Failsafe("mode", f"switched to {mode} by itself at item {at} of {self.count} "
                                               "(not commanded by this ground station)", True))
-        if last.armed and not state.armed and self.kind == "uav" and not ending and \
+        if landed and self.kind == "uav" and not ending and not found and "mode" not in self._reported and \
                 math.isfinite(last.alt_m) and last.alt_m > AIRBORNE_M:
             found.append(Failsafe("disarm", f"disarmed in flight at {last.alt_m:.1f} m, item {self.current} "
                                             f"of {self.count}", True))

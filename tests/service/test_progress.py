@@ -141,3 +141,10 @@ def test_catch_up_after_a_restart_counts_only_what_the_vehicle_shows() -> None:
     run = MissionRun(12, COUNT, "uav", recovering=True)
     assert [run.catch_up(s, 12) for s in flying][-1] is None
     assert run.flying_seen and run.low_seen and run.current == 14
+
+
+def test_a_land_without_position_updates_is_the_mode_failsafe_not_a_disarm_in_flight() -> None:
+    """GPS lost: PX4 lands by itself and stops sending positions, so the last altitude seen is the flying one."""
+    run = MissionRun(13, COUNT, "uav")
+    states = _states(*_sortie()[:8], ("LAND", True, 10.0, 6), ("LAND", False, 10.0, 6))
+    assert _failsafes(run, states) == ["mode"]
