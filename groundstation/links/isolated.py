@@ -197,9 +197,9 @@ class IsolatedLink:
         if self._connect_timeout_s is None:
             return
         try:
-            await self._call("connect", self._connect_timeout_s, what="reconnect after the restart")
+            await self._call("connect", self._connect_timeout_s, what="reconnect after the restart", _restart=True)
             if self._mission is not None and await self._call("remember_mission", self._mission,
-                                                              what="re-sync the mission"):
+                                                              what="re-sync the mission", _restart=True):
                 log.info("%s: re-synced: the vehicle still holds the mission uploaded before", self.vehicle_id)
         except LinkError as exc:
             log.warning("%s: re-sync after the restart failed: %s", self.vehicle_id, exc)
@@ -217,7 +217,12 @@ class IsolatedLink:
                 child.hung = True
                 _kill(child.proc.pid)
 
-    async def _call(self, method: str, *args: Any, what: str | None = None, **kwargs: Any) -> Any:
+    async def _call(self, method: str, *args: Any, what: str | None = None, _restart: bool = False,
+                    **kwargs: Any) -> Any:
+        if not _restart and self._restart is not None and not self._restart.done():
+            # the link is coming back (new process, reconnecting): the call waits for it, within its bound
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(asyncio.shield(self._restart), self.call_timeout_s)
         child = await self._ensure_child()
         call_id = next(self._ids)
         future: asyncio.Future[Any] = asyncio.get_running_loop().create_future()
@@ -234,9 +239,7 @@ class IsolatedLink:
 
     # ------------------------------------------------------------------ VehicleLink
     async def connect(self, timeout_s: float = 30.0) -> None:
-        if self._restart is not None and not self._restart.done():
-            await asyncio.shield(self._restart)  # the restart connects, then this call finds it connected
-        self._connect_timeout_s = timeout_s
+        self._connect_timeout_s = timeout_s  # a restart in progress connects first; then this finds it connected
         await self._call("connect", timeout_s, what="connect")
 
     async def upload_mission(self, mission: Mission) -> None:

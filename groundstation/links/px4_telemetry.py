@@ -28,14 +28,16 @@ MODE_NAMES = {0: "UNKNOWN", 1: "READY", 2: "TAKEOFF", 3: "HOLD", 4: "MISSION", 5
 
 async def set_rates(telemetry: Any, vehicle_id: str, timeout_s: float = 5.0) -> list[str]:
     """Ask the vehicle for :data:`RATES_HZ`; the names it did not confirm (logged, not fatal)."""
-    failed = []
-    for name, rate in RATES_HZ.items():
+    async def one(name: str, rate: float) -> str | None:
         try:
             await asyncio.wait_for(getattr(telemetry, f"set_rate_{name}")(rate), timeout_s)
         except Exception as exc:  # a vehicle that refuses a rate still streams at its own
-            failed.append(name)
             log.warning("%s: set_rate_%s(%g) failed: %s", vehicle_id, name, rate, exc)
-    return failed
+            return name
+        return None
+
+    results = await asyncio.gather(*(one(name, rate) for name, rate in RATES_HZ.items()))  # together: one wait
+    return [name for name in results if name is not None]
 
 
 def position(p: Any) -> dict[str, Any]:

@@ -510,3 +510,21 @@ async def test_mission_moved_with_the_drift_covers_the_drifting_slick() -> None:
     assert moved["last_shift_m"] > 60.0          # the drift over the flight is larger than the slick's half-width
     assert moved["coverage"] >= 0.99
     assert still["coverage"] < 0.6
+
+
+@pytest.mark.timeout(180)
+async def test_start_right_after_a_large_upload_retries_while_mission_is_not_available() -> None:
+    """As PX4: Mission mode is "currently not available" while the navigator checks a new mission (the mock:
+    1 s for 10,000 items). Armed at once after the upload, start_mission retries until MISSION holds."""
+    mock, link = await vehicle_and_link(speed=4.0)
+    try:
+        mission, _ = zigzag_mission(10_000, leg_m=2.0, spacing_m=0.5)
+        await link.upload_mission(mission, verify=False)
+        await link.arm()
+        await link.start_mission()
+        assert mock.mode.name == "AUTO_MISSION" and mock.armed
+        texts = [t.text for t in link._texts.since(0.0)]
+        assert "Switching to Mission is currently not available" in texts, texts  # refused first, then retried
+    finally:
+        await link.close()
+        await mock.stop()

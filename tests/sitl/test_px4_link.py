@@ -116,6 +116,7 @@ async def test_upload_verify_fly_and_complete_one_sortie(px4, link: Px4Link, cap
                                             since=watch.seen.index(end))
         # PX4 ends a sortie there: current stays at the RTL item (count - 1), never count.
         assert back_in_mission.mission_count == len(SORTIE) and back_in_mission.mission_current == len(SORTIE) - 1
+        assert all(s.link_ok for s in watch.seen), "the link reported the heartbeat lost during the flight"
         flown = [s for s in watch.seen[start:] if math.isfinite(s.lat_deg)]
         assert max(s.alt_m for s in flown) > 8.0
         assert max(s.lon_deg for s in flown) > LON + 12.0 / (M_PER_DEG * math.cos(math.radians(LAT)))
