@@ -176,7 +176,7 @@ class MockPX4:
         self.run = MissionRun(self)
         self.commands = Px4Commands(self)
         self.takeoff_alt_m: float | None = None
-        self._held_texts: list[tuple[int, str]] | None = None
+        self._held_texts: list[tuple[int, str, bool]] | None = None
         self._text_id = 0
         self.hold: Target | None = None
         self._rtl_phase = RtlPhase.CLIMB
@@ -193,7 +193,7 @@ class MockPX4:
         self._task = asyncio.create_task(self._run_loop(), name=f"mock-px4-{self.config.vehicle_id}")
         self.send_heartbeat()
         if self.config.startup_gps_drift_text:
-            self.statustext(mav.MAV_SEVERITY_WARNING, "Preflight: GPS Vertical Pos Drift too high")
+            self.statustext(mav.MAV_SEVERITY_WARNING, "Preflight: GPS Vertical Pos Drift too high", tab=False)
         return self
 
     async def stop(self) -> None:
@@ -251,8 +251,9 @@ class MockPX4:
         return self.config.home.alt_m
 
     # ------------------------------------------------------------------ messages out
-    def statustext(self, severity: int, text: str) -> None:
-        """Send a STATUSTEXT as PX4 does: the text ends in a tab, in 50-byte chunks of one id.
+    def statustext(self, severity: int, text: str, tab: bool = True) -> None:
+        """Send a STATUSTEXT as PX4 does: the text ends in a tab (not PX4's preflight health reports,
+        ``tab=False``), in 50-byte chunks of one id.
 
         While a command is being answered the text waits until its COMMAND_ACK has gone out.
         ``statustexts`` keeps the texts without the tab.
@@ -260,10 +261,10 @@ class MockPX4:
         self.statustexts.append(text)
         log.debug("%s: %s", self.config.vehicle_id, text)
         if self._held_texts is not None:
-            self._held_texts.append((severity, text))
+            self._held_texts.append((severity, text, tab))
             return
         self._text_id = self._text_id % 65535 + 1
-        raw = (text + "\t").encode()
+        raw = (text + "\t" if tab else text).encode()
         for chunk_seq, start in enumerate(range(0, len(raw), 50)):
             self.endpoint.send(self.endpoint.mav.statustext_encode(severity, raw[start:start + 50], self._text_id,
                                                                    chunk_seq))
@@ -274,8 +275,8 @@ class MockPX4:
 
     def release_texts(self) -> None:
         held, self._held_texts = self._held_texts or [], None
-        for severity, text in held:
-            self.statustext(severity, text)
+        for severity, text, tab in held:
+            self.statustext(severity, text, tab)
 
     def send_heartbeat(self) -> None:
         self.endpoint.send(self.endpoint.mav.heartbeat_encode(

@@ -50,6 +50,7 @@ def _mock_target() -> Iterator[Target]:
                 raise RuntimeError(f"the mock PX4 did not start: {proc.stderr.read().decode() if proc.stderr else ''}")
             time.sleep(0.1)
         texts = listener.stop(settle_s=3.0)
+        _until_answering(port, 1)
         yield Target("mock", port, 1, startup_texts=texts)
     finally:
         if listener._thread.is_alive():
@@ -72,6 +73,7 @@ def _real_target(owner: str, workdir: Path) -> Iterator[Target]:
     try:
         px4 = start_px4(workdir, SITL_HOME, speed=SPEED, instance=claim.instance, owner=owner)
         texts = listener.stop(settle_s=3.0)
+        _until_answering(port, sysid)
         yield Target("real", port, sysid, startup_texts=texts)
     finally:
         if listener._thread.is_alive():
@@ -80,6 +82,15 @@ def _real_target(owner: str, workdir: Path) -> Iterator[Target]:
             px4.stop()
             sitl_support.RUNNING.get(owner, []).remove(px4)
         claim.release()
+
+
+def _until_answering(port: int, sysid: int) -> None:
+    station = Gcs(port, sysid)
+    try:
+        station.wait_heartbeat(60.0)
+        station.wait_answering()
+    finally:
+        station.close()
 
 
 @pytest.fixture

@@ -162,6 +162,21 @@ class Gcs:
                 deadline = time.monotonic() + text_window_s
         return answer
 
+    def wait_answering(self, timeout_s: float = 180.0) -> None:
+        """Until the vehicle answers a command and a mission request: a freshly started PX4 SITL on a busy
+        machine can stay deaf for a while after "Ready for takeoff!"."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            answer = self.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                                  text_window_s=0.0)
+            if answer.result == mav.MAV_RESULT_ACCEPTED:
+                try:
+                    self.clear(attempts=1)
+                    return
+                except TimeoutError:
+                    continue
+        raise TimeoutError(f"system {self.sysid} did not answer commands and mission requests within {timeout_s:.0f} s")
+
     def quiet(self) -> None:
         """Slow the densest streams to 10 per simulated second (PX4 obeys SET_MESSAGE_INTERVAL; so does the mock)."""
         for msg_id in DENSE_STREAMS:
@@ -195,7 +210,11 @@ class Gcs:
         self.mav.mission_count_send(self.sysid, 1, len(items), 0)
         deadline = time.monotonic() + timeout_s
         requested = not items  # PX4 asks for item 0 first: an ACK before any request is a stale one
+        count_at = time.monotonic()
         while time.monotonic() < deadline:
+            if not requested and time.monotonic() - count_at > 10.0:  # the count was not heard: again
+                self.mav.mission_count_send(self.sysid, 1, len(items), 0)
+                count_at = time.monotonic()
             msg = self.recv(0.5)
             if msg is None:
                 continue

@@ -39,8 +39,17 @@ def joined(texts: list[str]) -> str:
 def test_17_start_texts_end_in_a_tab_and_none_keeps_the_vehicle_from_arming(target: Target, gcs: Gcs) -> None:
     """A preflight text at start (PX4: "Preflight: GPS Vertical Pos Drift too high" while its EKF settles) is
     transient: once the vehicle is up, arming is accepted."""
-    assert all(text.endswith("\t") for text in target.startup_texts if len(text) < 50), target.startup_texts
-    assert gcs.arm().result == ACCEPTED
+    # PX4's texts end in a tab, except its preflight health reports (measured: "Preflight: GPS Vertical Pos
+    # Drift too high" came without one, a few seconds after "Ready for takeoff!")
+    assert all(text.endswith("\t") for text in target.startup_texts
+               if len(text) < 50 and not text.startswith("Preflight")), target.startup_texts
+    refusals = []
+    deadline = time.monotonic() + 90.0
+    while (answer := gcs.arm()).result != ACCEPTED and time.monotonic() < deadline:
+        refusals.append((answer.result_name, answer.texts_after_ack()))
+        gcs.wait_sim(2.0)
+    assert answer.result == ACCEPTED, f"still refused after 90 s: {refusals[-3:]}"
+    assert all(any("Preflight" in t for t in texts) for _, texts in refusals if texts), refusals
     assert gcs.arm(False).result == ACCEPTED
     gcs.wait_until(lambda: not gcs.armed, 10.0, "disarmed")
 
@@ -142,7 +151,13 @@ def upload_flagged(gcs: Gcs, items: list[tuple]) -> int:
     gcs.mav.mission_count_send(gcs.sysid, 1, len(items), 0)
     requested = False
     while True:
-        msg = gcs.expect(("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"), 10.0)
+        try:
+            msg = gcs.expect(("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"), 10.0)
+        except TimeoutError:
+            if requested:
+                raise
+            gcs.mav.mission_count_send(gcs.sysid, 1, len(items), 0)  # the count was not heard: again
+            continue
         if msg.get_type() == "MISSION_ACK" and (requested or msg.type != 0):
             return int(msg.type)
         if msg.get_type() == "MISSION_ACK":
