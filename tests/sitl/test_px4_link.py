@@ -222,3 +222,21 @@ async def test_start_right_after_a_large_upload_flies_the_mission(px4, link: Px4
     finally:
         await watch.stop()
     assert "auto preflight disarming" not in px4.console_text().split("Executing Mission")[-1]
+
+
+@pytest.mark.timeout(180)
+async def test_the_service_default_isolated_link_talks_to_real_px4(px4) -> None:
+    """The link as the service wires it (MAVSDK in its own process): connect, upload, verify, download."""
+    from groundstation.links.isolated import IsolatedLink
+
+    link = IsolatedLink("uav1", "uav", "groundstation.links.px4:Px4Link", {"vehicle_id": "uav1", "url": px4.api_url})
+    try:
+        await link.connect(timeout_s=60.0)
+        assert link.home is not None and abs(link.home.lat_deg - LAT) < 1e-4
+        await link.upload_mission(SORTIE)
+        held = await link.download_mission()
+        assert [(i.command, i.frame) for i in held.items] == [(i.command, int(i.frame)) for i in SORTIE.items]
+        assert link.restarts == 0
+    finally:
+        await link.close()
+    assert px4.alive()
