@@ -128,7 +128,11 @@ async def test_whole_auto_operation_with_real_px4_and_real_ardurover_flies_the_b
             assert r.status_code == 200, r.text
 
             async def ended() -> dict[str, Any] | None:
-                op = (await client.get("/api/operation")).json()
+                assert service.proc.poll() is None, f"the service exited:\n{service.log_tail(60)}"
+                try:
+                    op = (await client.get("/api/operation")).json()
+                except httpx.HTTPError:
+                    return None                  # a busy machine: ask again
                 return op if op["state"] in ("completed", "failed") or op.get("held") else None
             try:
                 op = await wait_for(ended, 480, 1.0)
