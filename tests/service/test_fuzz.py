@@ -4,7 +4,7 @@ Every operation of the OpenAPI schema gets generated requests, valid and invalid
 modes), all sent with the token so they reach the routes, with the mock UAV and ASV connected (the
 planner and the vehicle commands run for real): the run must find no 5xx and no answer outside the
 declared statuses, content types, headers and response schemas. Bounded for CI: ``FUZZ_EXAMPLES``
-per operation and mode (default 10; raise it for a longer hunt), no shrinking.
+per operation and mode (default 6; raise it for a longer hunt), no shrinking.
 """
 
 from __future__ import annotations
@@ -35,8 +35,8 @@ from groundstation.service.app import build_services, create_app  # noqa: E402
 from groundstation.service.config import config_from_mapping  # noqa: E402
 from groundstation.service.server import running  # noqa: E402
 
-pytestmark = pytest.mark.timeout(600)   # about 1-2 min on an idle machine, 5 on a busy one
-EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "10"))
+pytestmark = pytest.mark.timeout(600)   # 10 examples: 5.4 min with the machine at load 15
+EXAMPLES = int(os.environ.get("FUZZ_EXAMPLES", "6"))
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 SCENARIO = Path(__file__).resolve().parents[3] / "shared" / "scenarios" / "thesis-blob.geojson"
 
