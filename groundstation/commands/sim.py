@@ -98,7 +98,8 @@ def _add_vehicle_args(p: argparse.ArgumentParser) -> None:
 def _add_world_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("world")
     g.add_argument("--speed", type=float, default=1.0, metavar="FACTOR",
-                   help="simulated seconds per wall second (default 1; 20 flies 20x faster)")
+                   help="simulated seconds per wall second (default 1; 20 flies 20x faster); the UAV's "
+                        "heartbeat and telemetry rates are per simulated second, as PX4 SITL in lockstep")
     g.add_argument("--wind", type=number_pair, default=(0.0, 0.0), metavar="MPS,TOWARDS_DEG",
                    help="wind speed and the compass bearing it blows towards (default 0,0)")
     g.add_argument("--current", type=number_pair, default=(0.0, 0.0), metavar="MPS,TOWARDS_DEG",
