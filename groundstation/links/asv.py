@@ -29,7 +29,7 @@ import contextlib
 import dataclasses
 import logging
 import time
-from collections.abc import AsyncIterator, Callable, Iterator
+from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -41,7 +41,7 @@ from groundstation.links.asv_config import LINK_TRANSITIONS, Address, AsvLinkCon
 from groundstation.links.asv_params import GcsFailsafe
 from groundstation.links.asv_signing import SigningStore, install_key, key_from_passphrase
 from groundstation.links.asv_telemetry import MissionProgress
-from groundstation.links.asv_transfer import (Mailbox, RetransmitTimer, TransferState, download_items, exchange,
+from groundstation.links.asv_transfer import (Mailbox, RetransmitTimer, TransferState, clear_mission, download_items,
                                               upload_verified)
 from groundstation.links.asv_wire import (MISSION_TYPE, MODE_NAMES, ROVER_MODES, Message, check_mission,
                                           command_name, denied, same_item, short_legs)
@@ -305,8 +305,7 @@ class AsvLink:
         return {}
 
     def _on_mission_current(self, msg: Message) -> dict[str, Any]:
-        """Progress; once the boat says this mission is COMPLETE, ``mission_current`` reads its item count: ArduRover
-        keeps showing the last waypoint's seq (DO items after it are never current), the service waits for the count."""
+        """Progress; from this mission's COMPLETE on ``mission_current`` reads its item count (see the docs)."""
         if self.progress.on_current(msg):
             self._loop_complete()
         changes = asv_telemetry.on_mission_current(msg)
@@ -381,13 +380,7 @@ class AsvLink:
 
     async def clear_mission(self) -> None:
         """MISSION_CLEAR_ALL until the vehicle acknowledges it."""
-        self._require_vehicle("clear the mission")
-        async with self._mission_lock:
-            with self._mailbox("MISSION_ACK") as box:
-                clear = mavlink.MAVLink_mission_clear_all_message(*self._target(), MISSION_TYPE)
-                await exchange(self, box, clear, lambda m: m.type == mavlink.MAV_MISSION_ACCEPTED, "clear")
-        self._publish({"mission_count": 0})
-        self.progress = MissionProgress()
+        await clear_mission(self)
 
     # ---------------------------------------------------------------- commands
 
@@ -436,17 +429,24 @@ class AsvLink:
         await self.command(MavCmd.DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, ROVER_MODES[mode])
 
     async def arm(self, wait_s: float | None = None) -> None:
-        """Arm; while the boat refuses (EKF not ready: "Arm: Gyros not healthy" ...) retry for ``wait_s``
-        (default ``arm_wait_s``), then raise :class:`CommandDenied` quoting the boat's last reasons."""
-        deadline = time.monotonic() + (self.config.arm_wait_s if wait_s is None else wait_s)
+        """Arm, retried ``boot_wait_s`` while the boat is starting ("Arm: Gyros not healthy" ...), or any refusal
+        ``wait_s`` (default ``arm_wait_s``); then :class:`CommandDenied` quoting the boat's reasons."""
+        wait = self.config.arm_wait_s if wait_s is None else wait_s
+        await self._while_starting(lambda: self.command(MavCmd.COMPONENT_ARM_DISARM, 1), wait,
+                                   booting_too=wait_s is None)
+
+    async def _while_starting(self, action: Callable[[], Awaitable[None]], wait_s: float, booting_too: bool) -> None:
+        start = time.monotonic()  # retry ``action`` while refused: any refusal for wait_s, boot-time ones boot_wait_s
         while True:
             try:
-                await self.command(MavCmd.COMPONENT_ARM_DISARM, 1)
-                return
+                return await action()
             except CommandDenied as exc:
-                if exc.result not in ("FAILED", "DENIED", "TEMPORARILY_REJECTED") or time.monotonic() >= deadline:
+                elapsed = time.monotonic() - start
+                starting = booting_too and exc.result == "FAILED" and asv_telemetry.still_starting(self._reasons())
+                if not (elapsed < wait_s and exc.result in ("FAILED", "DENIED", "TEMPORARILY_REJECTED")
+                        or starting and elapsed < self.config.boot_wait_s):
                     raise
-                log.info("%s not armable yet: %s", self.vehicle_id, exc)
+                log.info("%s not ready yet: %s", self.vehicle_id, exc)
             await asyncio.sleep(1.0)
 
     async def disarm(self) -> None:
@@ -458,7 +458,7 @@ class AsvLink:
 
     async def start_mission(self) -> None:
         """AUTO, arm (waiting up to ``arm_wait_s`` for the EKF), MISSION_START: the boat starts at item 1."""
-        await self.set_mode("AUTO")
+        await self._while_starting(lambda: self.set_mode("AUTO"), 0.0, booting_too=True)   # refused while the EKF starts
         if not self.snapshot.armed:
             await self.arm()
         await self.command(MavCmd.MISSION_START, 0, 0)   # progress counts from the boat's first ACTIVE on

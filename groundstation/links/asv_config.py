@@ -41,6 +41,8 @@ class AsvLinkConfig:
     pump_servo: int = 10                    # SERVO_OUTPUT_RAW channel of the sprinkler pump; on above 1500 us
     #: Seconds start_mission / arm keep retrying while the boat refuses to arm (EKF not on GPS yet ...).
     arm_wait_s: float = 0.0
+    #: Seconds arm / AUTO are retried while the boat is still starting (its refusals are all boot-time ones).
+    boot_wait_s: float = 30.0
     #: On connect, read FS_GCS_ENABLE / FS_GCS_TIMEOUT / FS_ACTION (``gcs_failsafe`` on the link).
     check_failsafe: bool = True
     #: A number: on connect set FS_GCS_ENABLE 1, FS_ACTION 2 (Hold) and FS_GCS_TIMEOUT to it.

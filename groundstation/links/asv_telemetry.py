@@ -26,6 +26,17 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
+#: ArduRover's refusals while it is still starting (EKF not on GPS yet, home not set): worth waiting for.
+STARTING_TEXTS = ("Gyros not healthy", "Accels not healthy", "Compass not healthy", "waiting for home",
+                  "not using configured AHRS type", "inconsistent", "Battery 1 unhealthy", "Mode not armable",
+                  "Flight mode change failed", "EKF")
+
+
+def still_starting(reasons: list[str]) -> bool:
+    """Whether every reason the boat gave is a boot-time one (and it gave some)."""
+    return bool(reasons) and all(any(t in r for t in STARTING_TEXTS) for r in reasons)
+
+
 MISSION_STATE_ACTIVE = mavlink.MISSION_STATE_ACTIVE
 MISSION_STATE_COMPLETE = mavlink.MISSION_STATE_COMPLETE
 

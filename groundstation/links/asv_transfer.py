@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from groundstation.errors import LinkTimeout, MissionRejected
 from groundstation.links.asv_wire import (_MISSION_ADVICE, MISSION_TYPE, REQUESTS, Message, first_difference,
                                           home_item, item_from_wire, item_to_wire, item_with_seq, mission_result_name)
+from groundstation.links.asv_telemetry import MissionProgress
 from groundstation.model import Mission, MissionItem
 
 if TYPE_CHECKING:
@@ -282,3 +283,14 @@ async def _upload_and_verify(link: AsvLink, mission: Mission) -> None:
         f"{link.vehicle_id} {reason} the upload but holds a different mission (first difference at item "
         f"{diff + 1} of {len(mission.items)}; it holds {len(held) - 1} items): the mission is NOT "
         "uploaded; retry, and do not start the boat before a successful upload", result="VERIFY_MISMATCH")
+
+
+async def clear_mission(link: AsvLink) -> None:
+    """MISSION_CLEAR_ALL until the vehicle acknowledges it."""
+    link._require_vehicle("clear the mission")
+    async with link._mission_lock:
+        with link._mailbox("MISSION_ACK") as box:
+            clear = mavlink.MAVLink_mission_clear_all_message(*link._target(), MISSION_TYPE)
+            await exchange(link, box, clear, lambda m: m.type == mavlink.MAV_MISSION_ACCEPTED, "clear")
+    link._publish({"mission_count": 0})
+    link.progress = MissionProgress()
