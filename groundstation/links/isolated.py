@@ -310,7 +310,7 @@ class IsolatedLink:
             return
         child.writer.write(frame(("close",)))
         try:
-            await asyncio.wait_for(child.proc.wait(), 8.0)
+            await asyncio.wait_for(child.proc.wait(), 4.0)  # within the fleet's 5 s for a close
         except TimeoutError:
             _kill(child.proc.pid)
             await child.proc.wait()
