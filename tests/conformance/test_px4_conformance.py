@@ -234,7 +234,7 @@ def test_15_telemetry_is_dense(target: Target, gcs: Gcs) -> None:
 
 @pytest.mark.timeout(300)
 def test_11_12_13_a_sortie_as_px4_flies_it(target: Target, gcs: Gcs) -> None:
-    """MISSION_CURRENT skips DO items; MISSION_ITEM_REACHED names the DO item after each waypoint, repeated,
+    """MISSION_CURRENT (mostly) skips DO items; MISSION_ITEM_REACHED names the DO item after each waypoint, repeated,
     never the RTL item; at the end the current item stays at the RTL item, the mode goes back to Mission,
     disarmed."""
     items = sortie(target.home)
@@ -252,7 +252,10 @@ def test_11_12_13_a_sortie_as_px4_flies_it(target: Target, gcs: Gcs) -> None:
     gcs.wait_sim(4.0)
     record(modes, gcs.mode)
     final = gcs.mission_current()
-    assert gcs.current == [0, 2, 4, 5]
+    # Every waypoint and the RTL item become current, in order. A DO item runs at once and is current for less
+    # than PX4's MISSION_CURRENT period, so PX4 mostly skips it (0, 2, 4, 5), but on a quiet machine real PX4
+    # was also seen reporting it (0, 1, 2, 3, 4, 5, in a clean-clone run): either is PX4's answer.
+    assert gcs.current == sorted(set(gcs.current)) and {0, 2, 4, 5} <= set(gcs.current) <= set(range(6)), gcs.current
     assert dedup(gcs.reached) == [1, 3, 4]
     assert len(gcs.reached) > 3  # repeated
     assert modes == ["MISSION", "RTL", "MISSION"]

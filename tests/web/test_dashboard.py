@@ -392,7 +392,8 @@ def test_the_token_is_asked_for_sent_and_asked_again_when_refused(manual_system:
     _, text, _ = act(page, card.locator('[data-command="pause"]'),
                      '.vehicle-card[data-vehicle="uav1"] [data-field="answer"]')
     assert not text.startswith("refused:"), text
-    # The browser's own lines for the refused requests (403 WebSocket, 401/403 fetch) are expected.
+    # The browser's own lines for the refused requests (403 WebSocket, 401/403 fetch) are expected, and so is
+    # the 409 of the authorised pause: the UAV flies no mission, so the service refuses it before asking it.
     watch.console_errors = [e for e in watch.console_errors
-                            if not re.search(r"status of 40[13]|Unexpected response code: 403", e)]
+                            if not re.search(r"status of 40[139]|Unexpected response code: 403", e)]
     assert watch.outside == [] and watch.page_errors == [] and watch.console_errors == [], watch
