@@ -25,6 +25,7 @@ from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from groundstation import VERSION
 from groundstation import errors as E
 from groundstation.geo import LocalFrame
 from groundstation.service.camera import CameraFeed
@@ -41,8 +42,6 @@ from groundstation.service.spills import SpillService
 from groundstation.service.store import Store
 
 log = logging.getLogger(__name__)
-
-VERSION = "0.1.0"
 
 
 @dataclass(eq=False)

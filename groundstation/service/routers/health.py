@@ -3,6 +3,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 
+from groundstation import VERSION
 from groundstation.service.routers.deps import reply, services
 
 router = APIRouter(tags=["health"])
@@ -12,8 +13,6 @@ router = APIRouter(tags=["health"])
 async def health(request: Request) -> JSONResponse:
     """Is the service up, and which vehicles are connected."""
     s = services(request)
-    from groundstation.service.app import VERSION
-
     return reply({"status": "ok", "version": VERSION, "vehicles": s.fleet.link_summary(),
                   "websocket_clients": s.bus.subscribers,
                   "camera": {"configured": s.camera.configured, "frames": s.camera.frame_count}})
