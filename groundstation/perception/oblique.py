@@ -31,7 +31,7 @@ the constants come from the physics below and were checked on frames rendered by
    fit starts from the sea-side population when the cells form two clearly separated ones
    (a slick filling most of the view is not the water).
 5. **Evidence** = the larger of the two departures from their backgrounds, each scaled to its
-   own noise guard; then the shared pipeline (:func:`~groundstation.perception.detect.judge`):
+   own noise guard; then the shared pipeline (:func:`~groundstation.perception.judge.judge`):
    Otsu's threshold on the positive evidence, never below ``max(min_contrast, k_sigma x noise)``,
    with hysteresis down to that guard (a slick thins from its core to sheen at its edges); a
    wide closing (the Bonn Agreement reports a slick as the outline of its patches, not the
@@ -52,9 +52,14 @@ from dataclasses import replace
 import cv2
 import numpy as np
 
-from groundstation.perception.detect import (Detection, DetectorParams, Rejected, _Blob, _component_polygons,
-                                             _noise_rel, _normalised_smooth, _sea_side_sigma, _to_full, decimate, flat_note,
-                                             judge)
+from groundstation.perception.background import normalised_smooth, sea_side_sigma
+from groundstation.perception.blobs import Blob
+from groundstation.perception.detection import Detection, Rejected
+from groundstation.perception.judge import judge
+from groundstation.perception.outlines import component_polygons, to_full
+from groundstation.perception.params import DetectorParams
+from groundstation.perception.threshold import noise_rel
+from groundstation.perception.working_image import decimate, flat_note
 
 _OIL_AXIS = np.array([-1.0, 1.0, 1.0]) / math.sqrt(3.0)  # (L*, a*, b*): darker, redder, yellower
 _SKY_MIN_STEP = 12.0  # L* units the sky is brighter than the rest of the frame
@@ -148,12 +153,12 @@ def water_background(axis: np.ndarray, water: np.ndarray, min_evidence: float) -
         coef, *_ = np.linalg.lstsq(design[keep.ravel()], (z - corr).ravel()[keep.ravel()], rcond=None)
         trend = (design @ coef).reshape(z.shape)
         resid = z - trend - corr
-        sigma = _sea_side_sigma(-resid, keep, "dark")  # oil is above the fit; the sea's spread is below it
+        sigma = sea_side_sigma(-resid, keep, "dark")  # oil is above the fit; the sea's spread is below it
         new_keep = valid & (resid < min(1.5 * sigma, 0.5 * min_evidence)) & (resid > -4.0 * sigma)
         if new_keep.sum() < 6:
             break
         keep = new_keep
-        corr = _normalised_smooth(z - trend, keep, 1.5)
+        corr = normalised_smooth(z - trend, keep, 1.5)
     return cv2.resize((trend + corr).astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
 
 
@@ -194,10 +199,10 @@ def _sky_rejections(sky: np.ndarray, scale: tuple[float, float]) -> list[Rejecte
     labels = sky.astype(np.int32)
     ys, xs = np.nonzero(sky)
     bbox = (int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1))
-    blob = _Blob(1, int(sky.sum()), bbox, 0.0, 0.0, labels, np.zeros(sky.shape, np.float32))
+    blob = Blob(1, int(sky.sum()), bbox, 0.0, 0.0, labels, np.zeros(sky.shape, np.float32))
     reason = f"sky: bright region above the horizon ({sky.mean():.0%} of frame), left out of the water background"
-    return [Rejected(_to_full(rings, *scale, grow=False), "sky", reason)
-            for rings in _component_polygons(labels, blob, 0.0, 2.0)]
+    return [Rejected(to_full(rings, *scale, grow=False), "sky", reason)
+            for rings in component_polygons(labels, blob, 0.0, 2.0)]
 
 
 def detect_oblique(img: np.ndarray, p: DetectorParams) -> Detection:
@@ -222,7 +227,7 @@ def detect_oblique(img: np.ndarray, p: DetectorParams) -> Detection:
         # units): the max of two noisy cues would otherwise hide the noise on the sea side
         departure = cue - water_background(cue, water, p.min_contrast)
         departure[sky] = 0.0
-        guard = max(p.min_contrast, p.k_sigma * _noise_rel(departure))
+        guard = max(p.min_contrast, p.k_sigma * noise_rel(departure))
         np.maximum(evidence, departure * np.float32(p.min_contrast / guard), out=evidence)
     j = judge((evidence,), lum, p, (sx, sy), opposite=True)
     if sky.any():

@@ -1,0 +1,49 @@
+"""Step 4 of the detector, thresholding the contrast: sea-side noise, Otsu's level above a guard,
+hysteresis, and the morphology that cleans the mask."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from groundstation.perception.params import DetectorParams
+
+
+def noise_rel(contrast: np.ndarray) -> float:
+    """Noise of the relative contrast, measured on the sea side (contrast < 0 is never oil)."""
+    sub = contrast[::3, ::3]
+    sea_side = -sub[sub <= 0]
+    if sea_side.size < 16:
+        return float(np.std(contrast))
+    return float(np.median(sea_side) / 0.6745)
+
+
+def otsu(contrast: np.ndarray, guard: float) -> float:
+    """Otsu's threshold on the positive contrast (scaled to 8 bits), never below ``guard``."""
+    sample = contrast[::2, ::2]  # a quarter of the pixels: the histogram is the same
+    top = float(np.percentile(sample[::2, ::2], 99.8))
+    if top <= guard:
+        return guard
+    scaled = cv2.convertScaleAbs(np.maximum(sample, 0.0), alpha=255.0 / top)
+    t, _ = cv2.threshold(scaled, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    return max(guard, float(t) * top / 255.0)
+
+
+def hysteresis(contrast: np.ndarray, high: float, low: float) -> np.ndarray:
+    """uint8 mask of the connected regions above ``low`` that reach ``high`` somewhere."""
+    seeds = contrast >= high
+    if low >= high or not seeds.any():
+        return seeds.astype(np.uint8)
+    _, labels = cv2.connectedComponents((contrast >= low).astype(np.uint8), connectivity=8)
+    reached = np.zeros(int(labels.max()) + 1, np.uint8)
+    reached[np.unique(labels[seeds])] = 1
+    reached[0] = 0
+    return reached[labels]
+
+
+def morph(mask: np.ndarray, params: DetectorParams) -> np.ndarray:
+    if params.open_px > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.open_px,) * 2))
+    if params.close_px > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (params.close_px,) * 2))
+    return mask
