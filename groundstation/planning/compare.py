@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from groundstation.model import BorderParams, BorderPlan, Spill, VehicleProfile
-from groundstation.planning.contour import plan_border
+from groundstation.planning.border import plan_border
 
 #: The tangential forces the thesis tried for method II (section 5.5.2).
 THESIS_TANGENTIAL_FORCES = (3.2, 16.2, 30.0)

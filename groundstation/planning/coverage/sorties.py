@@ -1,0 +1,156 @@
+"""Sorties (pure): ordered spray legs cut into flights from the launch point and back, within payload and endurance.
+
+A leg is split mid-way when the payload or the endurance (less a reserve) runs out on it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from groundstation.errors import InputError, PlanningError
+from groundstation.model import CoverageParams, VehicleProfile
+from groundstation.planning.coverage.legs import SprayLegs
+from groundstation.planning.metrics import leg_times_s
+
+
+#: Fraction of the endurance kept in reserve on every sortie.
+ENDURANCE_RESERVE_FRACTION = 0.2
+#: Pieces of a split leg shorter than this are not flown on their own (m).
+MIN_PIECE_M = 0.5
+#: Resolution of the split point along a leg when the endurance binds.
+SPLIT_SAMPLES = 257
+
+Point = tuple[float, float]
+Legs = list[tuple[Point, Point]]
+
+
+def product_kg_per_m(params: CoverageParams) -> float:
+    """Product sprayed per metre of spray leg: rate (kg/ha) x swath (m) / 10,000 m2/ha."""
+    return params.application_rate_kg_per_ha * params.swath_m / 10_000.0
+
+
+def vertical_time_s(uav: VehicleProfile, altitude_m: float) -> float:
+    """Climb to spray height after launch and descent before landing, per sortie."""
+    return 2.0 * altitude_m / uav.climb_rate_mps if uav.climb_rate_mps > 0 else 0.0
+
+
+def flight_budget_s(uav: VehicleProfile, altitude_m: float, reserve_fraction: float) -> float:
+    """Horizontal flight time allowed per sortie: endurance less reserve, climb and descent."""
+    return uav.endurance_s * (1.0 - reserve_fraction) - vertical_time_s(uav, altitude_m)
+
+
+def _along(a: Point, b: Point, f: float) -> Point:
+    """The point a fraction f of the way from a to b."""
+    return (a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]))
+
+
+class _SortieBuilder:
+    """Accumulates spray pieces of one sortie with a conservative (stop at every corner) time bound.
+
+    Works on plain float pairs: this loop runs once per leg and per sortie (hundreds on a big slick).
+    """
+
+    def __init__(self, launch: Point, uav: VehicleProfile, budget_s: float, payload_kg: float,
+                 kg_per_m: float) -> None:
+        self.launch, self.uav, self.budget_s = launch, uav, budget_s
+        self.payload_kg, self.kg_per_m = payload_kg, kg_per_m
+        self.sorties: list[Legs] = []
+        self._new()
+
+    def _new(self) -> None:
+        self.pieces: Legs = []
+        self.pos, self.used_s, self.used_kg = self.launch, 0.0, 0.0
+
+    def _t(self, d_m: float) -> float:
+        """Rest-to-rest time over d_m (see :func:`~groundstation.planning.metrics.rest_to_rest_time_s`)."""
+        v, acc = self.uav.cruise_speed_mps, self.uav.accel_mps2
+        return 2.0 * math.sqrt(d_m / acc) if d_m < v * v / acc else d_m / v + v / acc
+
+    def _time_home_s(self, a: Point, stop: Point) -> float:
+        """Time bound of this sortie if it flies to a, sprays a -> stop, then flies home."""
+        return (self.used_s + self._t(math.dist(a, self.pos)) + self._t(math.dist(a, stop))
+                + self._t(math.dist(stop, self.launch)))
+
+    def largest_fraction(self, a: Point, b: Point) -> float:
+        """Largest fraction f of leg a->b this sortie can still spray and get home from a + f (b - a)."""
+        length = math.dist(a, b)
+        spray_kg = self.kg_per_m * length
+        f_kg = min(1.0, (self.payload_kg - self.used_kg) / spray_kg) if spray_kg > 0 else 1.0
+        if self._time_home_s(a, _along(a, b, f_kg)) <= self.budget_s:
+            return f_kg
+        ok = [f for f in np.linspace(0.0, f_kg, SPLIT_SAMPLES) if self._time_home_s(a, _along(a, b, f)) <= self.budget_s]
+        return float(ok[-1]) if ok else -1.0
+
+    def fits(self, a: Point, b: Point) -> bool:
+        """Whether the whole leg a->b still fits in this sortie (payload and time home)."""
+        return (self.used_kg + self.kg_per_m * math.dist(a, b) <= self.payload_kg + 1e-9
+                and self._time_home_s(a, b) <= self.budget_s)
+
+    def add(self, a: Point, b: Point) -> None:
+        """Add leg a->b, closing sorties and splitting the leg as often as needed."""
+        while not self.fits(a, b):
+            f = self.largest_fraction(a, b)
+            if f * math.dist(a, b) >= MIN_PIECE_M:
+                cut = _along(a, b, f)
+                self._take(a, cut)
+                a = cut
+            elif not self.pieces:
+                raise PlanningError(
+                    f"the UAV cannot reach the slick at ({a[0]:.0f}, {a[1]:.0f}) m ENU and come back within its "
+                    f"endurance ({self.uav.endurance_s / 60:.0f} min, reserve included): launch closer to the "
+                    "slick or use a vehicle with more endurance")
+            self.close()
+        self._take(a, b)
+
+    def _take(self, a: Point, b: Point) -> None:
+        length = math.dist(a, b)
+        self.used_s += self._t(math.dist(a, self.pos)) + self._t(length)
+        self.used_kg += self.kg_per_m * length
+        self.pieces.append((a, b))
+        self.pos = b
+
+    def close(self) -> None:
+        if self.pieces:
+            self.sorties.append(self.pieces)
+        self._new()
+
+
+def split_sorties(starts: np.ndarray, ends: np.ndarray, launch_enu: tuple[float, float], uav: VehicleProfile,
+                  params: CoverageParams, reserve_fraction: float = ENDURANCE_RESERVE_FRACTION) -> list[Legs]:
+    """Cut ordered spray legs into sorties from ``launch_enu`` and back (list of (start, end) pieces each).
+
+    Each sortie carries at most ``uav.payload_kg`` of product (``params.application_rate_kg_per_ha``
+    over the sprayed strips) and flies within ``uav.endurance_s`` less ``reserve_fraction``
+    and the climb/descent, bounded as if it stopped at every corner (so the real time is lower).
+    """
+    rate = params.application_rate_kg_per_ha
+    if not (math.isfinite(rate) and rate >= 0):
+        raise InputError(f"application rate {rate!r} kg/ha is not a number >= 0; give the product dose per hectare")
+    if not (uav.cruise_speed_mps > 0 and uav.accel_mps2 > 0 and uav.payload_kg > 0):
+        raise InputError(f"{uav.vehicle_id}: cruise speed {uav.cruise_speed_mps} m/s, acceleration "
+                         f"{uav.accel_mps2} m/s2 and payload {uav.payload_kg} kg must all be > 0; fix the UAV profile")
+    budget_s = flight_budget_s(uav, params.spray_height_m, reserve_fraction)
+    if budget_s <= 0:
+        raise PlanningError(f"{uav.vehicle_id}: endurance {uav.endurance_s:.0f} s leaves no flight time after "
+                            "the reserve and the climb; lower the spray height or the reserve")
+    launch = (float(launch_enu[0]), float(launch_enu[1]))
+    builder = _SortieBuilder(launch, uav, budget_s, uav.payload_kg, product_kg_per_m(params))
+    for a, b in zip(np.asarray(starts, float).tolist(), np.asarray(ends, float).tolist()):
+        builder.add(tuple(a), tuple(b))
+    builder.close()
+    return builder.sorties
+
+
+def sortie_pieces(legs: SprayLegs, uav: VehicleProfile, params: CoverageParams, launch_enu: tuple[float, float],
+                  reserve_fraction: float = ENDURANCE_RESERVE_FRACTION) -> tuple[list[Legs], float]:
+    """Legs cut into sorties (:func:`split_sorties`) and the total flight time of those sorties.
+
+    The time includes every climb and descent, not the refills on deck.
+    """
+    pieces = split_sorties(legs.starts, legs.ends, launch_enu, uav, params, reserve_fraction)
+    launch = (float(launch_enu[0]), float(launch_enu[1]))
+    path = np.array([launch] + [pt for p in pieces for pt in [*(q for piece in p for q in piece), launch]])
+    time_s = float(leg_times_s(path, uav.cruise_speed_mps, uav.accel_mps2).sum())
+    return pieces, time_s + len(pieces) * vertical_time_s(uav, params.spray_height_m)
