@@ -40,9 +40,14 @@ class MockSystem:
 
     vehicle_ids = ("uav1", "asv1")
 
-    def __init__(self, data_dir: Path, slick_file: Path) -> None:
+    def __init__(self, data_dir: Path, slick_file: Path, asv_signing_key: bytes | None = None,
+                 asv_params: dict[str, float] | None = None) -> None:
+        """``asv_signing_key``: the mock ASV and its link sign (MAVLink 2); ``asv_params``: the mock ASV's
+        parameters set before the service connects (e.g. ``{"FS_GCS_ENABLE": 1}``)."""
         self.data_dir = data_dir
         self.slick_file = slick_file
+        self.asv_signing_key = asv_signing_key
+        self.asv_params = asv_params or {}
         self.token = TOKEN
         self.url = ""
         self.loop = asyncio.new_event_loop()
@@ -50,6 +55,7 @@ class MockSystem:
         self._stack: contextlib.AsyncExitStack | None = None
         self.uav: Any = None
         self.asv: Any = None
+        self.asv_address: tuple[str, int] | None = None   # where the service's ASV link listens
         self.client: httpx.Client | None = None
 
     # ------------------------------------------------------------ lifecycle (test thread)
@@ -131,11 +137,13 @@ class MockSystem:
         asv_home = GeoPoint(LEIXOES_LAT - 0.0014, LEIXOES_LON - 0.0004, 0.0)
         self.uav = await stack.enter_async_context(_started(MockPX4(
             world=world, config=replace(Px4Config(), target=("127.0.0.1", uav_port), home=uav_home))))
-        self.asv = await stack.enter_async_context(_started(MockASV(
-            target=("127.0.0.1", asv_port), home=asv_home, world=world)))
+        asv = MockASV(target=("127.0.0.1", asv_port), home=asv_home, world=world, signing_key=self.asv_signing_key)
+        asv.ardupilot.params.update({k: float(v) for k, v in self.asv_params.items()})
+        self.asv = await stack.enter_async_context(_started(asv))
+        self.asv_address = ("127.0.0.1", asv_port)
         links = {
             "uav1": Px4Link("uav1", f"udpin://127.0.0.1:{uav_port}"),
-            "asv1": AsvLink("asv1", AsvLinkConfig(listen=("127.0.0.1", asv_port))),
+            "asv1": AsvLink("asv1", AsvLinkConfig(listen=self.asv_address, signing_key=self.asv_signing_key)),
         }
         config = config_from_mapping({
             "data_dir": str(self.data_dir), "token": self.token, "auto": False,

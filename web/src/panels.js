@@ -10,6 +10,22 @@ function el(tag, attrs = {}, text = "") {
   return node;
 }
 
+/** The card's warning when the boat's GCS failsafe is off (the service's `safety.gcs_failsafe.warning`). */
+export const GCS_FAILSAFE_OFF = "GCS failsafe off: a lost link will not hold the boat";
+
+/** The signing counters of a signed link, in a line: "signed link: 120 good · refused 2 unsigned, 1 wrongly signed". */
+export function signingText(signing) {
+  const refused = [
+    [signing.unsigned, "unsigned"],
+    [signing.bad_signature, "wrongly signed"],
+    [signing.replayed, "replayed"],
+    [signing.stale, "stale"],
+  ].filter(([n], i) => i < 2 || n > 0);
+  const parts = refused.map(([n, what]) => `${Number(n) || 0} ${what}`).join(", ");
+  const spoofed = signing.spoofed ? ` · ${signing.spoofed} from another address` : "";
+  return `Signed link: ${Number(signing.good) || 0} good · refused ${parts}${spoofed}`;
+}
+
 export const VEHICLE_COMMANDS = [
   { command: "upload", label: "Upload", needsPlan: true },
   { command: "start", label: "Start" },
@@ -40,6 +56,10 @@ export class VehiclePanel {
     );
     const link = el("span", { class: "pill", "data-field": "link" }, "link ?");
     title.append(" ", link);
+    // Safety (GET /api/vehicles' `safety`; the WebSocket's states do not carry it): hidden until known.
+    const failsafe = el("p", { class: "safety-failsafe", "data-field": "failsafe", role: "status" });
+    const signing = el("p", { class: "safety-signing", "data-field": "signing" });
+    failsafe.hidden = signing.hidden = true;
     const grid = el("dl", { class: "vehicle-fields" });
     for (const [field, label] of [
       ["mode", "Mode"],
@@ -66,7 +86,7 @@ export class VehiclePanel {
       buttons.append(button);
     }
     const answer = el("output", { class: "answer", role: "status", "data-field": "answer" });
-    card.append(title, grid, buttons, answer);
+    card.append(title, failsafe, signing, grid, buttons, answer);
     return card;
   }
 
@@ -102,6 +122,29 @@ export class VehiclePanel {
     set("sprayer", state.sprayer_on ? "ON" : "off", state.sprayer_on ? "spraying" : "");
     card.dataset.mode = state.mode || "";
     card.dataset.armed = String(Boolean(state.armed));
+    if (state.safety !== undefined) this._safety(card, state.safety);
+  }
+
+  /** The GCS failsafe (a warning when it is off) and, on a signed link, the signing counters. */
+  _safety(card, safety) {
+    const failsafe = safety ? safety.gcs_failsafe : null;
+    const warn = card.querySelector('[data-field="failsafe"]');
+    warn.hidden = !failsafe;
+    card.dataset.failsafe = failsafe ? (failsafe.off ? "off" : "on") : "unknown";
+    if (failsafe) {
+      const text = failsafe.off ? failsafe.warning || GCS_FAILSAFE_OFF : failsafe.text || "GCS failsafe on";
+      if (warn.textContent !== text) warn.textContent = text;
+      warn.className = `safety-failsafe ${failsafe.off ? "safety-warning" : "muted"}`;
+      warn.title = failsafe.off ? failsafe.text || "" : "";
+    }
+    const signing = safety ? safety.signing : null;
+    const line = card.querySelector('[data-field="signing"]');
+    line.hidden = !(signing && signing.on);
+    if (signing && signing.on) {
+      const text = signingText(signing);
+      if (line.textContent !== text) line.textContent = text;
+      line.className = `safety-signing ${signing.refused > 0 ? "safety-refused" : "muted"}`;
+    }
   }
 
   answer(vehicleId, text, ok) {
