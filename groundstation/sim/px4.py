@@ -19,81 +19,41 @@ docs/vehicles.md lists every behaviour, real and mock side by side.
 It flies in simulated time (:class:`~groundstation.sim.world.SimClock`), switches its sprayer
 from DO_SET_ACTUATOR (param1 > 0.5 = on, on actuator ``sprayer_actuator``) and drops product
 into the world's spray log and dose map. Faults on demand: see :class:`Px4Faults`.
+
+This module holds the vehicle's own state (arming, modes, the sprayer) and composes its parts, which
+know it only through :class:`~groundstation.sim.px4_vehicle.Px4Vehicle`: configuration and faults
+(:mod:`~groundstation.sim.px4_config`), parameters (:mod:`~groundstation.sim.px4_params`), STATUSTEXT
+(:mod:`~groundstation.sim.px4_statustext`), commands, the mission run, the physics step
+(:mod:`~groundstation.sim.px4_navigator`) and telemetry.
 """
 
 from __future__ import annotations
 
 import asyncio
-import enum
-import logging
 import math
-import struct
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
-from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
-from groundstation.model import STORK_I, GeoPoint, VehicleProfile
+from groundstation.geo import LocalFrame
+from groundstation.model import GeoPoint
 from groundstation.sim.px4_commands import Px4Commands
+from groundstation.sim.px4_config import Px4Config, Px4Faults
 from groundstation.sim.px4_flight import Multicopter, Px4Mode, Target
 from groundstation.sim.px4_items import StoredItem
-from groundstation.sim.px4_mission import MissionFaults, Px4MissionManager
-from groundstation.sim.px4_run import ALT_ACCEPT_M, MissionRun, MissionState
+from groundstation.sim.px4_mission import Px4MissionManager
+from groundstation.sim.px4_navigator import Px4Navigator, RtlPhase
+from groundstation.sim.px4_params import PARAM_MESSAGES, Px4ParamServer, Px4Params
+from groundstation.sim.px4_run import MissionRun, MissionState
+from groundstation.sim.px4_statustext import Px4StatusTexts
 from groundstation.sim.px4_telemetry import Px4Telemetry
 from groundstation.sim.transport import DIALECT as mav
-from groundstation.sim.transport import Address, LinkFaults, MavlinkEndpoint
+from groundstation.sim.transport import MavlinkEndpoint
 from groundstation.sim.world import World
 
-log = logging.getLogger(__name__)
-
-LANDED_DISARM_S = 2.0      # COM_DISARM_LAND
+__all__ = ["MockPX4", "Px4Config", "Px4Faults"]
 
 HEARTBEAT_S = 1.0
-
-
-@dataclass
-class Px4Faults:
-    """Faults on demand; every field can change while the mock runs.
-
-    ``command_results``: MAV_CMD -> MAV_RESULT answered instead of executing (e.g. deny arming:
-    ``{400: MAV_RESULT_DENIED}``); ``ignore_commands``: MAV_CMDs never answered; ``gps_lost``:
-    no fix, no global position (PX4 lands when flying in an auto mode, refuses to arm);
-    ``link`` and ``mission``: see :class:`LinkFaults` and :class:`MissionFaults`.
-    """
-
-    command_results: dict[int, int] = field(default_factory=dict)
-    ignore_commands: set[int] = field(default_factory=set)
-    gps_lost: bool = False
-    link: LinkFaults = field(default_factory=LinkFaults)
-    mission: MissionFaults = field(default_factory=MissionFaults)
-
-
-@dataclass(frozen=True)
-class Px4Config:
-    """Identity, addresses and vehicle of one mock PX4. ``bind`` port 0 = any free port (PX4 SITL: 14580)."""
-
-    vehicle_id: str = "uav1"
-    system_id: int = 1
-    component_id: int = 1
-    target: Address = ("127.0.0.1", 14540)
-    bind: Address = ("127.0.0.1", 0)
-    home: GeoPoint = GeoPoint(LEIXOES_LAT, LEIXOES_LON, 0.0)
-    profile: VehicleProfile = STORK_I
-    signing_key: bytes | None = None
-    battery_pct: float = 100.0
-    low_battery_rtl_pct: float = 15.0
-    critical_battery_land_pct: float = 5.0
-    flow_kg_per_s: float = 0.05
-    nozzle_half_angle_deg: float = 30.0
-    sprayer_actuator: int = 1
-    #: Telemetry: each stream at most this many messages per wall second (PX4's rates are kept up to it).
-    max_stream_hz: float = 200.0
-    #: Send "Preflight: GPS Vertical Pos Drift too high" once at start, the transient text PX4 can give
-    #: while its EKF settles (a client must not quote it as the reason of a later refusal).
-    startup_gps_drift_text: bool = True
-    physics_dt_s: float = 0.1
-
 
 #: Modes PX4 flies only with a manual control input (RC or joystick), which the mock never has.
 _NEEDS_RC = frozenset({Px4Mode.MANUAL, Px4Mode.STABILIZED, Px4Mode.ACRO, Px4Mode.ALTCTL, Px4Mode.POSCTL})
@@ -101,45 +61,6 @@ _NEEDS_RC = frozenset({Px4Mode.MANUAL, Px4Mode.STABILIZED, Px4Mode.ACRO, Px4Mode
 _MODE_NAMES = {Px4Mode.MANUAL: "Manual", Px4Mode.STABILIZED: "Stabilized", Px4Mode.ACRO: "Acro",
                Px4Mode.ALTCTL: "Altitude", Px4Mode.POSCTL: "Position", Px4Mode.OFFBOARD: "Offboard",
                Px4Mode.AUTO_MISSION: "Mission", Px4Mode.AUTO_TAKEOFF: "Takeoff"}
-
-
-class RtlPhase(enum.Enum):
-    CLIMB = "climb"
-    RETURN = "return"
-    LAND = "land"
-
-
-class Px4Params:
-    """The parameters MAVSDK and ground stations read or set (PX4 names and defaults)."""
-
-    def __init__(self, profile: VehicleProfile) -> None:
-        real, int32 = mav.MAV_PARAM_TYPE_REAL32, mav.MAV_PARAM_TYPE_INT32
-        self.values: dict[str, tuple[float, int]] = {
-            "MIS_TAKEOFF_ALT": (2.5, real), "MPC_XY_CRUISE": (profile.cruise_speed_mps, real),
-            "MPC_XY_VEL_MAX": (profile.max_speed_mps, real), "MPC_Z_VEL_MAX_UP": (profile.climb_rate_mps, real),
-            "NAV_ACC_RAD": (max(profile.acceptance_radius_m, 0.1), real), "RTL_RETURN_ALT": (60.0, real),
-            "RTL_DESCEND_ALT": (30.0, real), "COM_RC_IN_MODE": (1, int32), "NAV_DLL_ACT": (0, int32),
-            "MAV_SYS_ID": (1, int32), "SYS_AUTOSTART": (4001, int32),
-        }
-
-    def get(self, name: str) -> float:
-        return float(self.values[name][0])
-
-    def names(self) -> list[str]:
-        return list(self.values)
-
-    @staticmethod
-    def encode(value: float, ptype: int) -> float:
-        """PX4 sends integers bytewise inside the float field (PARAM_ENCODE_BYTEWISE)."""
-        if ptype == mav.MAV_PARAM_TYPE_REAL32:
-            return float(value)
-        return struct.unpack("<f", struct.pack("<i", int(value)))[0]
-
-    @staticmethod
-    def decode(raw: float, ptype: int) -> float:
-        if ptype == mav.MAV_PARAM_TYPE_REAL32:
-            return float(raw)
-        return float(struct.unpack("<i", struct.pack("<f", raw))[0])
 
 
 class MockPX4:
@@ -157,12 +78,15 @@ class MockPX4:
                                         target=self.config.target, bind=self.config.bind,
                                         faults=self.faults.link, signing_key=self.config.signing_key,
                                         on_message=self._on_message)
+        self.texts = Px4StatusTexts(self.endpoint, self.config.vehicle_id)
+        self.statustexts = self.texts.sent
         self.mission = Px4MissionManager(self.endpoint, self.statustext, self.faults.mission,
                                          on_replaced=self._on_mission_replaced,
                                          on_set_current=self._on_set_current)
         self.model = Multicopter(self.config.profile)
         self.model.state.east, self.model.state.north = self.home_enu
         self.params = Px4Params(self.config.profile)
+        self.param_server = Px4ParamServer(self.endpoint, self.params, self._for_me)
         self.mode = Px4Mode.AUTO_LOITER
         self.armed = False
         self.landed = True
@@ -171,25 +95,19 @@ class MockPX4:
         self.payload_kg = float(self.config.profile.payload_kg)
         self.speed_mps = self.config.profile.cruise_speed_mps
         self.reached_log: list[int] = []
-        self.statustexts: list[str] = []
         self.commands_received: list[int] = []
         self.run = MissionRun(self)
         self.commands = Px4Commands(self)
         self.takeoff_alt_m: float | None = None
-        self._held_texts: list[tuple[int, str, bool]] | None = None
-        self._text_id = 0
         self.hold: Target | None = None
-        self._rtl_phase = RtlPhase.CLIMB
-        self._landed_since_s: float | None = None
-        self._low_battery_acted = False
+        self.navigator = Px4Navigator(self)
         self._task: asyncio.Task[None] | None = None
-        self._sim_last = 0.0
         self.telemetry = Px4Telemetry(self, self.config.max_stream_hz)
 
     # ------------------------------------------------------------------ life cycle
     async def start(self) -> MockPX4:
         await self.endpoint.open()
-        self._sim_last = self.world.clock.now()
+        self.navigator.sim_last = self.world.clock.now()
         self._task = asyncio.create_task(self._run_loop(), name=f"mock-px4-{self.config.vehicle_id}")
         self.send_heartbeat()
         if self.config.startup_gps_drift_text:
@@ -219,7 +137,7 @@ class MockPX4:
     async def _run_loop(self) -> None:
         next_heartbeat = time.monotonic() + self._heartbeat_wall_s()
         while True:
-            self._advance_physics()
+            self.navigator.advance()
             self.mission.tick()
             now = time.monotonic()
             if now >= next_heartbeat:
@@ -252,31 +170,16 @@ class MockPX4:
 
     # ------------------------------------------------------------------ messages out
     def statustext(self, severity: int, text: str, tab: bool = True) -> None:
-        """Send a STATUSTEXT as PX4 does: the text ends in a tab (not PX4's preflight health reports,
-        ``tab=False``), in 50-byte chunks of one id.
-
-        While a command is being answered the text waits until its COMMAND_ACK has gone out.
-        ``statustexts`` keeps the texts without the tab.
-        """
-        self.statustexts.append(text)
-        log.debug("%s: %s", self.config.vehicle_id, text)
-        if self._held_texts is not None:
-            self._held_texts.append((severity, text, tab))
-            return
-        self._text_id = self._text_id % 65535 + 1
-        raw = (text + "\t" if tab else text).encode()
-        for chunk_seq, start in enumerate(range(0, len(raw), 50)):
-            self.endpoint.send(self.endpoint.mav.statustext_encode(severity, raw[start:start + 50], self._text_id,
-                                                                   chunk_seq))
+        """Send a STATUSTEXT as PX4 does (:mod:`~groundstation.sim.px4_statustext`; ``tab=False`` for PX4's
+        preflight health reports); ``statustexts`` keeps the texts without the tab."""
+        self.texts.send(severity, text, tab)
 
     def hold_texts(self) -> None:
         """Keep STATUSTEXTs back (a command is being answered; PX4 sends its reason after the ACK)."""
-        self._held_texts = []
+        self.texts.hold()
 
     def release_texts(self) -> None:
-        held, self._held_texts = self._held_texts or [], None
-        for severity, text, tab in held:
-            self.statustext(severity, text, tab)
+        self.texts.release()
 
     def send_heartbeat(self) -> None:
         self.endpoint.send(self.endpoint.mav.heartbeat_encode(
@@ -297,7 +200,7 @@ class MockPX4:
     def _system_status(self) -> int:
         if not self.armed:
             return mav.MAV_STATE_STANDBY
-        return mav.MAV_STATE_CRITICAL if self._low_battery_acted else mav.MAV_STATE_ACTIVE
+        return mav.MAV_STATE_CRITICAL if self.navigator.low_battery_acted else mav.MAV_STATE_ACTIVE
 
     def landed_state(self) -> int:
         """EXTENDED_SYS_STATE.landed_state (MAV_LANDED_STATE)."""
@@ -305,7 +208,8 @@ class MockPX4:
             return mav.MAV_LANDED_STATE_ON_GROUND
         if self.mode == Px4Mode.AUTO_TAKEOFF:
             return mav.MAV_LANDED_STATE_TAKEOFF
-        if self.mode == Px4Mode.AUTO_LAND or (self.mode == Px4Mode.AUTO_RTL and self._rtl_phase == RtlPhase.LAND):
+        if self.mode == Px4Mode.AUTO_LAND or (
+                self.mode == Px4Mode.AUTO_RTL and self.navigator.rtl_phase == RtlPhase.LAND):
             return mav.MAV_LANDED_STATE_LANDING
         return mav.MAV_LANDED_STATE_IN_AIR
 
@@ -321,9 +225,12 @@ class MockPX4:
     def _on_message(self, msg: Any) -> None:
         if self.mission.handle(msg):
             return
-        handler = self._MESSAGE_HANDLERS.get(msg.get_type())
+        kind = msg.get_type()
+        handler = self._MESSAGE_HANDLERS.get(kind)
         if handler is not None:
             handler(self, msg)
+        elif kind in PARAM_MESSAGES:
+            self.param_server.handle(msg)
 
     def _for_me(self, msg: Any) -> bool:
         return msg.target_system in (0, self.config.system_id) and msg.target_component in (
@@ -343,33 +250,6 @@ class MockPX4:
             mode = Px4Mode.from_custom_mode(msg.custom_mode)
             if mode is not None:
                 self.request_mode(mode)
-
-    def _on_param_request_list(self, msg: Any) -> None:
-        if self._for_me(msg):
-            for index, name in enumerate(self.params.names()):
-                self._send_param(name, index)
-
-    def _on_param_request_read(self, msg: Any) -> None:
-        if not self._for_me(msg):
-            return
-        names = self.params.names()
-        name = _param_name(msg.param_id) if msg.param_index < 0 else (
-            names[msg.param_index] if msg.param_index < len(names) else "")
-        if name in self.params.values:
-            self._send_param(name, names.index(name))
-
-    def _on_param_set(self, msg: Any) -> None:
-        name = _param_name(msg.param_id)
-        if not self._for_me(msg) or name not in self.params.values:
-            return
-        ptype = self.params.values[name][1]
-        self.params.values[name] = (self.params.decode(msg.param_value, ptype), ptype)
-        self._send_param(name, self.params.names().index(name))
-
-    def _send_param(self, name: str, index: int) -> None:
-        value, ptype = self.params.values[name]
-        self.endpoint.send(self.endpoint.mav.param_value_encode(
-            name.encode(), self.params.encode(value, ptype), ptype, len(self.params.values), index))
 
     # ------------------------------------------------------------------ arming (commands: px4_commands)
     def _on_command(self, msg: Any) -> None:
@@ -393,8 +273,8 @@ class MockPX4:
         if refusal is not None:
             self.statustext(mav.MAV_SEVERITY_CRITICAL, refusal)
             return mav.MAV_RESULT_TEMPORARILY_REJECTED
-        self.armed, self._landed_since_s = True, None
-        self._low_battery_acted = False
+        self.armed = True
+        self.navigator.on_armed()
         if self.mode == Px4Mode.AUTO_TAKEOFF:  # takeoff asked while disarmed: armed, it takes off
             self._start_takeoff()
         else:
@@ -467,13 +347,7 @@ class MockPX4:
         self.hold = Target(s.east, s.north, max(alt, s.up), self.speed_mps)
 
     def start_rtl(self) -> None:
-        rtl_alt = self.params.get("RTL_RETURN_ALT")
-        if self.landed:
-            self._rtl_phase = RtlPhase.LAND
-        elif self.model.state.up < rtl_alt - ALT_ACCEPT_M:
-            self._rtl_phase = RtlPhase.CLIMB
-        else:
-            self._rtl_phase = RtlPhase.RETURN
+        self.navigator.start_rtl()
 
     # ------------------------------------------------------------------ mission (see px4_run)
     def _on_mission_replaced(self, current: int, changed: bool) -> None:
@@ -515,125 +389,10 @@ class MockPX4:
         """L = sqrt(2) * H * tan(theta) (thesis eq. 4.1-4.2) at the current height."""
         return math.sqrt(2.0) * max(self.model.state.up, 0.0) * math.tan(math.radians(self.config.nozzle_half_angle_deg))
 
-    def _spray(self, dt: float) -> None:
-        if not (self.sprayer_on and self.armed and not self.landed and self.payload_kg > 0):
-            return
-        kg = min(self.config.flow_kg_per_s * dt, self.payload_kg)
-        self.payload_kg -= kg
-        s = self.model.state
-        self.world.drop(self.config.vehicle_id, s.east, s.north, s.up, self.swath_width_m(), kg)
-
-    # ------------------------------------------------------------------ physics
-    def _advance_physics(self) -> None:
-        now = self.world.clock.now()
-        elapsed, self._sim_last = now - self._sim_last, now
-        steps = max(1, math.ceil(elapsed / self.config.physics_dt_s))
-        for _ in range(steps):
-            self._step(elapsed / steps)
-
-    def _step(self, dt: float) -> None:
-        if dt <= 0:
-            return
-        target = self._mode_target() if self.armed else None
-        if self.armed:
-            self.model.step(dt, target, self.world.wind)
-        self._update_landed(target)
-        self._spray(dt)
-        self._drain_battery(dt)
-        self._failsafes()
-
-    def _mode_target(self) -> Target | None:
-        s = self.model.state
-        if self.mode == Px4Mode.AUTO_MISSION:
-            return self.run.setpoint()
-        if self.mode == Px4Mode.AUTO_TAKEOFF:
-            return self._takeoff_target()
-        if self.mode == Px4Mode.AUTO_RTL:
-            return self._rtl_target()
-        if self.mode == Px4Mode.AUTO_LAND:
-            return Target(s.east, s.north, 0.0, self.speed_mps, descent_profile=True)
-        return self.hold
-
-    def _takeoff_target(self) -> Target | None:
-        target = self.hold
-        if target is not None and abs(self.model.state.up - target.up) <= 0.3:
-            self.enter_hold_point()
-            self.set_mode(Px4Mode.AUTO_LOITER)
-        return target
-
-    def _rtl_target(self) -> Target:
-        s, (he, hn) = self.model.state, self.home_enu
-        rtl_alt = max(self.params.get("RTL_RETURN_ALT"), 0.0)
-        if self._rtl_phase == RtlPhase.CLIMB:
-            if s.up >= rtl_alt - ALT_ACCEPT_M:
-                self._rtl_phase = RtlPhase.RETURN
-            return Target(s.east, s.north, rtl_alt, self.speed_mps)
-        if self._rtl_phase == RtlPhase.RETURN:
-            if s.distance_to(he, hn) <= self.params.get("NAV_ACC_RAD"):
-                self._rtl_phase = RtlPhase.LAND
-            return Target(he, hn, s.up, self.speed_mps)
-        return Target(he, hn, 0.0, self.speed_mps, descent_profile=True)
-
-    def _update_landed(self, target: Target | None) -> None:
-        s = self.model.state
-        climbing = target is not None and target.up > 0.05
-        was_landed = self.landed
-        self.landed = s.up <= 0.05 and not climbing
-        if self.landed and not was_landed:
-            self._landed_since_s = self.world.clock.now()
-        if self.landed and self.armed and self._landed_since_s is not None and not climbing:
-            if self.world.clock.now() - self._landed_since_s >= LANDED_DISARM_S:
-                s.up, s.vu = 0.0, 0.0  # on the ground (the descent's last step may leave 1e-19 m)
-                self._disarm_after_landing()
-        if not self.landed:
-            self._landed_since_s = None
-
-    def _disarm_after_landing(self) -> None:
-        """PX4 disarms; a landing that ended the mission (its RTL item) goes back to Mission, a LAND to Hold."""
-        self.statustext(mav.MAV_SEVERITY_INFO, "Landing detected")
-        self.disarm()
-        self.statustext(mav.MAV_SEVERITY_INFO, "Disarmed by landing")
-        if self.run.rtl_from_mission and self.mode in (Px4Mode.AUTO_RTL, Px4Mode.AUTO_LAND):
-            self.run.rtl_from_mission = False
-            self.set_mode(Px4Mode.AUTO_MISSION)
-        elif self.mode == Px4Mode.AUTO_LAND:
-            self.enter_hold_point()
-            self.set_mode(Px4Mode.AUTO_LOITER)
-
-    def _drain_battery(self, dt: float) -> None:
-        if not self.armed:
-            return
-        load = 0.02 if self.landed else self.model.power_factor(self.world.wind)
-        self.battery_pct = max(0.0, self.battery_pct - 100.0 * load * dt / self.config.profile.endurance_s)
-
-    def _failsafes(self) -> None:
-        if not self.armed or self.landed:
-            return
-        if self.faults.gps_lost and self.mode.is_auto and self.mode != Px4Mode.AUTO_LAND:
-            self.statustext(mav.MAV_SEVERITY_CRITICAL, "Failsafe activated: no global position, landing")
-            self.set_mode(Px4Mode.AUTO_LAND)
-        elif self.battery_pct <= self.config.critical_battery_land_pct and self.mode != Px4Mode.AUTO_LAND:
-            self.statustext(mav.MAV_SEVERITY_EMERGENCY, "Critical battery level! Landing")
-            self.set_mode(Px4Mode.AUTO_LAND)
-        elif (self.battery_pct <= self.config.low_battery_rtl_pct and not self._low_battery_acted
-              and self.mode not in (Px4Mode.AUTO_RTL, Px4Mode.AUTO_LAND)):
-            self._low_battery_acted = True
-            self.statustext(mav.MAV_SEVERITY_CRITICAL, "Low battery level! Returning to launch")
-            self.start_rtl()
-            self.set_mode(Px4Mode.AUTO_RTL)
-
     _MESSAGE_HANDLERS: dict[str, Callable[[MockPX4, Any], None]] = {
         "COMMAND_LONG": _on_command,
         "COMMAND_INT": _on_command,
         "PING": _on_ping,
         "TIMESYNC": _on_timesync,
         "SET_MODE": _on_set_mode,
-        "PARAM_REQUEST_LIST": _on_param_request_list,
-        "PARAM_REQUEST_READ": _on_param_request_read,
-        "PARAM_SET": _on_param_set,
     }
-
-
-def _param_name(raw: Any) -> str:
-    text = raw.decode(errors="replace") if isinstance(raw, bytes | bytearray) else str(raw)
-    return text.split("\x00", 1)[0]

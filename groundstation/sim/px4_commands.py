@@ -22,13 +22,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from groundstation.sim.px4_flight import Px4Mode, Target
+from groundstation.sim.px4_vehicle import Px4Vehicle
 from groundstation.sim.transport import DIALECT as mav
-
-if TYPE_CHECKING:
-    from groundstation.sim.px4 import MockPX4
 
 FORCE_MAGIC = 21196
 
@@ -59,7 +57,7 @@ def as_int(value: float, default: int = 0) -> int:
 class Px4Commands:
     """The command handlers of one mock PX4."""
 
-    def __init__(self, vehicle: MockPX4) -> None:
+    def __init__(self, vehicle: Px4Vehicle) -> None:
         self.v = vehicle
 
     def handle(self, msg: Any) -> None:

@@ -18,14 +18,11 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 from groundstation.sim.px4_flight import Px4Mode, Target
 from groundstation.sim.px4_items import StoredItem
+from groundstation.sim.px4_vehicle import Px4Vehicle
 from groundstation.sim.transport import DIALECT as mav
-
-if TYPE_CHECKING:
-    from groundstation.sim.px4 import MockPX4
 
 ALT_ACCEPT_M = 0.8         # NAV_MC_ALT_RAD
 
@@ -44,7 +41,7 @@ class MissionState(enum.IntEnum):
 class MissionRun:
     """The mission being flown by one mock PX4."""
 
-    v: MockPX4
+    v: Px4Vehicle
     state: MissionState = MissionState.NO_MISSION
     climb_first: bool = False
     hold_until_s: float = 0.0

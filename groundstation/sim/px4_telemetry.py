@@ -6,7 +6,7 @@ docs/vehicles.md) - ATTITUDE 100 Hz, ATTITUDE_QUATERNION / GLOBAL_POSITION_INT /
 LOCAL_POSITION_NED / ODOMETRY 30 Hz, VFR_HUD / ALTITUDE 10 Hz, GPS_RAW_INT 8 Hz, SYS_STATUS /
 EXTENDED_SYS_STATE 5 Hz, MISSION_CURRENT 1 Hz, BATTERY_STATUS / HOME_POSITION 0.5 Hz. At clock
 speed 4 that is about 1,400 messages per wall second, as dense as PX4's ~1,500. Each stream is capped
-at ``max_stream_hz`` wall messages per second (:class:`~groundstation.sim.px4.Px4Config`), so a mock
+at ``max_stream_hz`` wall messages per second (:class:`~groundstation.sim.px4_config.Px4Config`), so a mock
 run at speed 20 or 50 does not spend its CPU on telemetry. A client changes a rate with
 ``MAV_CMD_SET_MESSAGE_INTERVAL`` (511, simulated microseconds, as PX4 in lockstep) and asks one
 message with ``MAV_CMD_REQUEST_MESSAGE`` (512). Positions come from the vehicle's flight model in the
@@ -18,12 +18,10 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
+from groundstation.sim.px4_vehicle import Px4Vehicle
 from groundstation.sim.transport import DIALECT as mav
-
-if TYPE_CHECKING:
-    from groundstation.sim.px4 import MockPX4
 
 PX4_VERSION = (1, 16, 0)
 CAPABILITIES = (mav.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mav.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
@@ -73,7 +71,7 @@ def euler_to_quaternion(roll: float, pitch: float, yaw: float) -> tuple[float, f
 class Px4Telemetry:
     """The telemetry streams of one mock PX4."""
 
-    def __init__(self, vehicle: MockPX4, max_stream_hz: float = MAX_STREAM_HZ) -> None:
+    def __init__(self, vehicle: Px4Vehicle, max_stream_hz: float = MAX_STREAM_HZ) -> None:
         self.v = vehicle
         self.max_stream_hz = max_stream_hz
         self.intervals: dict[int, float] = dict(DEFAULT_INTERVALS_S)
