@@ -21,13 +21,12 @@ Seen on the real autopilot (../shared/ardupilot-sitl, docs/vehicles-asv.md has t
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from groundstation.links.asv_signing import VerifyFirstMAVLink, unix_us_to_signing
 from groundstation.sim.transport import DIALECT as mavlink
-
-if TYPE_CHECKING:
-    from groundstation.sim.asv import MockASV
+from groundstation.sim.transport import MavlinkEndpoint
+from groundstation.sim.world import World
 
 FREE_SERVO_FUNCTIONS = frozenset({0, 1})
 _DRIVING = frozenset({"AUTO", "RTL", "GUIDED", "SMART_RTL", "LOITER"})
@@ -41,10 +40,29 @@ def default_params(sysid: int) -> dict[str, float]:
     return params
 
 
-class ArduPilotExtras:
-    """Parameters, the GCS failsafe, SETUP_SIGNING and SYSTEM_TIME for one :class:`MockASV`."""
+class Boat(Protocol):
+    """What :class:`ArduPilotExtras` uses of its boat (:class:`~groundstation.sim.asv.MockASV`, which
+    composes it: the boat imports this module, never the reverse)."""
 
-    def __init__(self, boat: MockASV, clock_ahead_s: float = 0.0) -> None:
+    sysid: int
+    endpoint: MavlinkEndpoint
+    world: World
+    armed: bool
+    mode: str
+
+    def _send(self, msg: Any) -> None: ...
+
+    def _statustext(self, text: str, severity: int = ...) -> None: ...
+
+    def _set_mode(self, mode: str) -> int: ...
+
+    def _boot_ms(self) -> int: ...
+
+
+class ArduPilotExtras:
+    """Parameters, the GCS failsafe, SETUP_SIGNING and SYSTEM_TIME for one boat."""
+
+    def __init__(self, boat: Boat, clock_ahead_s: float = 0.0) -> None:
         self.boat = boat
         self.params = default_params(boat.sysid)
         self.clock_ahead_s = clock_ahead_s
