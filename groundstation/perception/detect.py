@@ -1,31 +1,31 @@
 """Frame -> slick polygons in pixels, plus the decoys it rejected and why (thesis 5.3, improved).
 
 This module is the public entry (:func:`detect`, :func:`slick_mask`, the Otsu baseline) and re-exports
-the detector's names; each step lives in its own module, named below.
+the detector's names; each step lives in the module named in brackets.
 
-Pipeline (one :class:`DetectorParams` per modality, never per image):
+Pipeline (one :class:`DetectorParams` per modality, never per image; ``params``):
 
-1. **Validate** (:mod:`~groundstation.perception.working_image`) the frame: 8-bit BGR / BGRA / grey, 16-bit grey (thermal or SAR).
-   Anything else raises :class:`~groundstation.errors.PerceptionError` saying what it was.
-2. **Working image** (:mod:`~groundstation.perception.working_image`): the frame decimated by an integer factor (area averaging, or
-   bilinear for factors >= 3, which is 10x cheaper) so its longest side is about
+1. **Validate** the frame (``working_image``): 8-bit BGR / BGRA / grey, 16-bit grey (thermal or
+   SAR). Anything else raises :class:`~groundstation.errors.PerceptionError` saying what it was.
+2. **Working image** (``working_image``): the frame decimated by an integer factor (area
+   averaging, or bilinear for factors >= 3, which is 10x cheaper) so its longest side is about
    ``working_size_px``, then the oil channel (grey luminance) (detection cost no longer depends on the
    sensor's resolution), then a light Gaussian to tame speckle and sensor noise.
-3. **Robust background** (:mod:`~groundstation.perception.background`): on a coarse grid of block medians, a plane plus a smooth local correction
-   (normalised convolution), refitted iteratively while dropping samples on the oil
-   side by more than 1.5 sigma or half the minimum contrast (so a slick covering most
+3. **Robust background** (``background``): on a coarse grid of block medians, a plane plus a
+   smooth local correction (normalised convolution), refitted iteratively while dropping samples on
+   the oil side by more than 1.5 sigma or half the minimum contrast (so a slick covering most
    of the frame does not drag it) and bright outliers (glint, foam, hulls). It
    follows illumination gradients and sun sheen.
-4. **Contrast** (:mod:`~groundstation.perception.threshold`) = (background - value) / background for dark oil (mirrored for
-   bright). The threshold is Otsu's on the positive contrast, never below a guard:
+4. **Contrast** = (background - value) / background for dark oil (mirrored for
+   bright). The threshold (``threshold``) is Otsu's on the positive contrast, never below a guard:
    ``max(min_contrast, k_sigma * noise)``, where the noise is measured on the sea side
    of the background. Pure sea, pure noise, flat frames: no region passes -> an empty
    result whose ``note`` says why.
-5. **Morphology** (:mod:`~groundstation.perception.blobs`, :mod:`~groundstation.perception.outlines`) (open, close), connected components (largest first; costly
-   statistics only when a rule asks), contours with holes (``RETR_CCOMP``),
+5. **Morphology** (open, close; ``threshold``), connected components (``blobs``: largest first;
+   costly statistics only when a rule asks), contours with holes (``outlines``: ``RETR_CCOMP``),
    simplification (``approxPolyDP``), grown half a pixel onto the pixels' edges and
    scaled back to full-resolution pixel coordinates.
-6. **Decoys** (:mod:`~groundstation.perception.decoys`), in this order: *glint* (small and saturated), *thin* (mean width of a
+6. **Decoys** (``decoys``), in this order: *glint* (small and saturated), *thin* (mean width of a
    few pixels), *vessel* (compact and solid with a much higher peak contrast than
    oil, or a compact hull around a bright superstructure), *shading* (the contrast
    step across the outline is a small fraction of the contrast inside: swell, sheen,
@@ -33,10 +33,8 @@ Pipeline (one :class:`DetectorParams` per modality, never per image):
    the visible) are sorted into glint / foam / vessel / patch by size, elongation and
    solidity and reported. Contours touching the image border are flagged ``partial``.
 
-Steps 4 to 6 are shared with the ``oblique`` modality (:mod:`~groundstation.perception.oblique`)
-through :func:`~groundstation.perception.judge.judge`; the settings are in
-:mod:`~groundstation.perception.params` and the results' value types in
-:mod:`~groundstation.perception.detection`.
+Steps 4 to 6 run in ``judge``, which the ``oblique`` modality (``oblique``) shares; the results'
+value types are in ``detection``. Every module named here is ``groundstation.perception.<name>``.
 """
 
 from __future__ import annotations
