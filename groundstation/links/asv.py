@@ -2,12 +2,13 @@
 
 The link is split by protocol part:
 
-* :mod:`~groundstation.links.asv_wire` - modes, result names, mission items, the spacing and servo checks;
-* :mod:`~groundstation.links.asv_transfer` - the mission protocol (upload, download, retransmission);
+* :mod:`~groundstation.links.asv_wire` - modes, result names, item comparison, the spacing and servo checks;
+* :mod:`~groundstation.links.asv_transfer` - mission transfers over :mod:`groundstation.protocol.mission`;
 * :mod:`~groundstation.links.asv_params` - parameters: servo functions, the GCS failsafe;
 * :mod:`~groundstation.links.asv_telemetry` - telemetry and the progress of this mission;
 * :mod:`~groundstation.links.asv_signing` - MAVLink 2 signing (verify first, vehicle time, persisted state);
-* this module - the socket, the receive path, commands and the loop's life cycle.
+* this module - the socket, the receive path, commands and the loop's life cycle; the parts take it as
+  a protocol (:class:`~groundstation.links.asv_port.AsvPort`) and never import it.
 
 What ArduRover does and the link allows for (tests/sitl/test_ardurover.py shows each):
 item 0 is replaced by the real home; DO items download in frame 0 (the verify ignores a DO item's
@@ -37,15 +38,16 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 from groundstation.errors import CommandDenied, LinkError, LinkTimeout
 from groundstation.links import asv_params, asv_telemetry
 from groundstation.links.asv_endpoint import AddressBinding, Endpoint
-from groundstation.links.asv_config import LINK_TRANSITIONS, Address, AsvLinkConfig, LinkState
+from groundstation.links.asv_config import LINK_TRANSITIONS, Address, AsvLinkConfig, LinkState, TransferState
 from groundstation.links.asv_params import GcsFailsafe
+from groundstation.links.asv_port import Mailbox
 from groundstation.links.asv_signing import SigningStore, install_key, key_from_passphrase
 from groundstation.links.asv_telemetry import MissionProgress
-from groundstation.links.asv_transfer import (Mailbox, RetransmitTimer, TransferState, clear_mission, download_items,
-                                              upload_verified)
-from groundstation.links.asv_wire import (MISSION_TYPE, MODE_NAMES, ROVER_MODES, Message, check_mission,
-                                          command_name, denied, same_item, short_legs)
+from groundstation.links.asv_transfer import RetransmitTimer, clear_mission, download_items, upload_verified
+from groundstation.links.asv_wire import (MODE_NAMES, ROVER_MODES, Message, check_mission, command_name, denied,
+                                          same_item, short_legs)
 from groundstation.model import NAN, GeoPoint, MavCmd, Mission, MissionItem, VehicleState
+from groundstation.protocol.mission import is_mission_type
 
 __all__ = ["AsvLink", "AsvLinkConfig", "GcsFailsafe", "LinkState", "MissionProgress", "RetransmitTimer", "ROVER_MODES",
            "TransferState", "key_from_passphrase", "same_item", "short_legs"]
@@ -328,8 +330,7 @@ class AsvLink:
 
     def _for_us(self, msg: Message) -> bool:
         target = getattr(msg, "target_system", 0)
-        mission_type = getattr(msg, "mission_type", MISSION_TYPE)
-        return bool(target in (0, self.config.source_system) and mission_type == MISSION_TYPE)
+        return bool(target in (0, self.config.source_system) and is_mission_type(msg))
 
     async def states(self) -> AsyncIterator[VehicleState]:  # type: ignore[override]
         """Every telemetry update as a :class:`VehicleState` (a slow reader skips to the newest)."""

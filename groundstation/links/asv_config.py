@@ -1,4 +1,4 @@
-"""How the ASV link reaches one boat (:class:`AsvLinkConfig`) and the link's connection states."""
+"""How the ASV link reaches one boat (:class:`AsvLinkConfig`), the link's connection states and its transfer states."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from enum import Enum
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.errors import LinkError
+from groundstation.protocol.mission import ITEM_TIMEOUT_S
 
 Address = tuple[str, int]
 
@@ -27,7 +28,7 @@ class AsvLinkConfig:
     source_component: int = mavlink.MAV_COMP_ID_MISSIONPLANNER
     min_wp_spacing_m: float = 30.0
     transfer_timeout_s: float = 5.0         # no progress for this long ends a mission transfer
-    initial_rto_s: float = 0.25             # spec: 250 ms for mission items
+    initial_rto_s: float = ITEM_TIMEOUT_S   # spec: 250 ms for mission items
     min_rto_s: float = 0.02
     max_rto_s: float = 1.5
     command_timeout_s: float = 0.5          # per attempt (as MAVSDK: 0.5 s, 3 retries)
@@ -79,3 +80,16 @@ LINK_TRANSITIONS = {
     LinkState.CONNECTED: {LinkState.LOST, LinkState.CLOSED},
     LinkState.LOST: {LinkState.CONNECTED, LinkState.CLOSED},
 }
+
+
+class TransferState(Enum):
+    """Where the mission transfer of the link is (:mod:`~groundstation.links.asv_transfer`)."""
+
+    IDLE = "idle"
+    VALIDATING = "validating"
+    SENDING_COUNT = "sending count"
+    SENDING_ITEMS = "sending items"
+    VERIFYING = "verifying"
+    DOWNLOADING = "downloading"
+    DONE = "done"
+    FAILED = "failed"

@@ -17,16 +17,20 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.errors import LinkError, LinkTimeout, MissionRejected
+from groundstation.links.asv_port import AsvPort
 from groundstation.links.asv_wire import servo_channels, servo_conflicts
 from groundstation.model import Mission
 
-if TYPE_CHECKING:
-    from groundstation.links.asv import AsvLink
+
+class ParamPort(AsvPort, Protocol):
+    """What the parameter protocol needs of the link: its port, and where it keeps the values read."""
+
+    params: dict[str, float]
 
 #: Rover FS_ACTION values.
 FS_ACTIONS = {0: "Nothing", 1: "RTL", 2: "Hold", 3: "SmartRTL or RTL", 4: "SmartRTL or Hold", 5: "Terminate"}
@@ -54,7 +58,7 @@ class GcsFailsafe:
         return f"GCS failsafe on: {action} after {self.timeout_s:g} s without this ground station{extra}"
 
 
-async def read_param(link: AsvLink, name: str) -> float:
+async def read_param(link: ParamPort, name: str) -> float:
     """One parameter by name; :class:`LinkTimeout` when the boat does not answer, LinkError if it lacks it."""
     request = mavlink.MAVLink_param_request_read_message(*link._target(), name.encode(), -1)
     value = await _param_exchange(link, request, name, lambda v: True)
@@ -64,7 +68,7 @@ async def read_param(link: AsvLink, name: str) -> float:
     return value
 
 
-async def set_param(link: AsvLink, name: str, value: float) -> float:
+async def set_param(link: ParamPort, name: str, value: float) -> float:
     """Set a parameter and return what the boat now holds (re-sent until it echoes the new value)."""
     request = mavlink.MAVLink_param_set_message(*link._target(), name.encode(), float(value),
                                                 mavlink.MAV_PARAM_TYPE_REAL32)
@@ -74,7 +78,7 @@ async def set_param(link: AsvLink, name: str, value: float) -> float:
     return held
 
 
-async def _param_exchange(link: AsvLink, request: object, name: str, accept: object) -> float | None:
+async def _param_exchange(link: ParamPort, request: object, name: str, accept: object) -> float | None:
     cfg = link.config
     deadline = time.monotonic() + cfg.param_timeout_s
     with link._mailbox("PARAM_VALUE", "STATUSTEXT") as box:
@@ -97,7 +101,7 @@ async def _param_exchange(link: AsvLink, request: object, name: str, accept: obj
                       "check the radio link (and, with signing, the key)", result="TIMEOUT")
 
 
-async def servo_functions(link: AsvLink, channels: list[int]) -> dict[int, int]:
+async def servo_functions(link: ParamPort, channels: list[int]) -> dict[int, int]:
     """``SERVOn_FUNCTION`` of each channel (missing channels are left out)."""
     functions = {}
     for channel in channels:
@@ -111,7 +115,7 @@ async def servo_functions(link: AsvLink, channels: list[int]) -> dict[int, int]:
     return functions
 
 
-async def check_servo_channels(link: AsvLink, mission: Mission) -> None:
+async def check_servo_channels(link: ParamPort, mission: Mission) -> None:
     """Refuse (one line, nothing sent) a mission that drives a servo channel the boat uses for something else."""
     channels = servo_channels(mission)
     if not channels:
@@ -125,7 +129,7 @@ async def check_servo_channels(link: AsvLink, mission: Mission) -> None:
                               "in the vehicle's config, or free that channel on the boat", result="SERVO_IN_USE")
 
 
-async def read_gcs_failsafe(link: AsvLink) -> GcsFailsafe:
+async def read_gcs_failsafe(link: ParamPort) -> GcsFailsafe:
     enabled = int(await read_param(link, "FS_GCS_ENABLE"))
     timeout_s = await _optional(link, "FS_GCS_TIMEOUT")
     action = await _optional(link, "FS_ACTION")
@@ -133,7 +137,7 @@ async def read_gcs_failsafe(link: AsvLink) -> GcsFailsafe:
                        int(action) if action is not None else None)
 
 
-async def enable_gcs_failsafe(link: AsvLink, timeout_s: float) -> GcsFailsafe:
+async def enable_gcs_failsafe(link: ParamPort, timeout_s: float) -> GcsFailsafe:
     """FS_GCS_ENABLE 1, FS_ACTION Hold, FS_GCS_TIMEOUT ``timeout_s``: a silent ground station holds the boat."""
     await set_param(link, "FS_ACTION", FS_ACTION_HOLD)
     await set_param(link, "FS_GCS_TIMEOUT", timeout_s)
@@ -141,7 +145,7 @@ async def enable_gcs_failsafe(link: AsvLink, timeout_s: float) -> GcsFailsafe:
     return await read_gcs_failsafe(link)
 
 
-async def _optional(link: AsvLink, name: str) -> float | None:
+async def _optional(link: ParamPort, name: str) -> float | None:
     try:
         return await read_param(link, name)
     except LinkError as exc:

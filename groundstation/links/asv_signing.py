@@ -34,14 +34,13 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 import logging
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.errors import CommandDenied, InputError, LinkError, LinkTimeout
-
-if TYPE_CHECKING:
-    from groundstation.links.asv import AsvLink
+from groundstation.links.asv_port import AsvPort
+from groundstation.model import VehicleState
 
 log = logging.getLogger(__name__)
 
@@ -220,7 +219,24 @@ class SigningStore:
         return True
 
 
-async def install_key(link: AsvLink, key: bytes, timeout_s: float = 5.0) -> None:
+class _Codec(Protocol):
+    @property
+    def mav(self) -> VerifyFirstMAVLink: ...
+
+
+class SigningPort(AsvPort, Protocol):
+    """What SETUP_SIGNING needs of the link: its codec, the boat's state and clock, and to start signing."""
+
+    snapshot: VehicleState
+    vehicle_time_us: int
+
+    @property
+    def _endpoint(self) -> _Codec | None: ...
+
+    def _start_signing(self, key: bytes) -> None: ...
+
+
+async def install_key(link: SigningPort, key: bytes, timeout_s: float = 5.0) -> None:
     """SETUP_SIGNING: give the boat ``key`` (timestamp from its own clock), then sign this link with it.
 
     Send it over a trusted link (USB / SERIAL0, or a link already signed with the old key). Refused while

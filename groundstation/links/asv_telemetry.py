@@ -10,19 +10,18 @@ message of a previous mission never counts.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from groundstation.links.asv_wire import NAV_LAST, Message
 from groundstation.errors import LinkError
+from groundstation.links.asv_config import AsvLinkConfig
+from groundstation.links.asv_wire import NAV_LAST, Message
 from groundstation.model import MavCmd, Mission
-
-if TYPE_CHECKING:
-    from groundstation.links.asv import AsvLink
 
 log = logging.getLogger(__name__)
 
@@ -137,7 +136,23 @@ def on_mission_current(msg: Message) -> dict[str, Any]:
     return changes
 
 
-async def finish_loop(link: AsvLink) -> None:
+class LoopEnd(Protocol):
+    """What the end of the loop needs of the link: its config, this mission's progress, three commands."""
+
+    vehicle_id: str
+    config: AsvLinkConfig
+    progress: MissionProgress
+    finish_note: str
+    finished: asyncio.Event
+
+    async def set_servo(self, channel: int, pwm_us: int) -> None: ...
+
+    async def set_mode(self, mode: str) -> None: ...
+
+    async def disarm(self) -> None: ...
+
+
+async def finish_loop(link: LoopEnd) -> None:
     """ArduRover stays armed in AUTO after "Mission Complete": run the trailing servo items it skipped (the pump
     off), then HOLD + disarm, or say the boat is handed over (``on_complete``)."""
     notes = []

@@ -1,19 +1,20 @@
 """The mission-transfer half of the ASV link: retransmission timer, the upload state machine, exchanges.
 
-MAVLink mission protocol (https://mavlink.io/en/services/mission.html), ArduPilot flavour:
+The MAVLink mission protocol itself - its messages, what each MISSION_ACK means, the sequencing of a
+transfer - is :mod:`groundstation.protocol.mission`, shared with the mock ASV. This module is the
+ground station's end of it, ArduPilot flavour:
 
-* upload: ``MISSION_COUNT`` -> the vehicle asks each item with ``MISSION_REQUEST_INT`` or (ArduPilot
-  4.5.7, always) the legacy ``MISSION_REQUEST``; both are answered with ``MISSION_ITEM_INT`` ->
-  ``MISSION_ACK``. ``MISSION_ACK INVALID_SEQUENCE`` during an upload is not an error (ArduPilot
-  sends it for a duplicate item and re-requests).
-* download: ``MISSION_REQUEST_LIST`` -> ``MISSION_COUNT`` -> ``MISSION_REQUEST_INT`` per item ->
-  ``MISSION_ITEM_INT`` -> our ``MISSION_ACK``.
+* upload: ``MISSION_COUNT``, then each item the vehicle asks for (``MISSION_REQUEST_INT`` or, ArduPilot
+  4.5.7 always, the legacy ``MISSION_REQUEST``) as ``MISSION_ITEM_INT``, until its ``MISSION_ACK``
+  (:class:`~groundstation.protocol.mission.UploadAck` says what each one means here);
+* download: ``MISSION_REQUEST_LIST``, then ``MISSION_REQUEST_INT`` per item into a
+  :class:`~groundstation.protocol.mission.Receipt`, then our ``MISSION_ACK``;
 * every message that needs an answer is re-sent after a retransmission timeout from the measured
   round trip (RFC 6298 style); a transfer fails with :class:`LinkTimeout` when nothing moves it
   forward for ``transfer_timeout_s``.
 
-The functions take the link (:class:`groundstation.links.asv.AsvLink`) for its send path, mailboxes,
-target and timer; they hold no state of their own beyond one transfer.
+The functions take the link as a :class:`TransferPort` (its send path, mailboxes, target and timer);
+they hold no state of their own beyond one transfer.
 """
 
 from __future__ import annotations
@@ -22,32 +23,26 @@ import asyncio
 import logging
 import time
 from collections.abc import Callable
-from enum import Enum
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.errors import LinkTimeout, MissionRejected
-from groundstation.links.asv_wire import (_MISSION_ADVICE, MISSION_TYPE, REQUESTS, Message, first_difference,
-                                          home_item, item_from_wire, item_to_wire, item_with_seq, mission_result_name)
+from groundstation.links.asv_config import TransferState
+from groundstation.links.asv_port import AsvPort, Mailbox
 from groundstation.links.asv_telemetry import MissionProgress
+from groundstation.links.asv_wire import first_difference
 from groundstation.model import Mission, MissionItem
+from groundstation.protocol import mission as mp
+from groundstation.protocol.mission_items import home_item, item_from_wire, item_to_wire
 
-if TYPE_CHECKING:
-    from groundstation.links.asv import AsvLink
+__all__ = ["Mailbox", "RetransmitTimer", "TransferPort", "TransferState", "Upload", "clear_mission",
+           "download_items", "exchange", "rejected", "upload_verified"]
 
 log = logging.getLogger(__name__)
 
-
-class TransferState(Enum):
-    IDLE = "idle"
-    VALIDATING = "validating"
-    SENDING_COUNT = "sending count"
-    SENDING_ITEMS = "sending items"
-    VERIFYING = "verifying"
-    DOWNLOADING = "downloading"
-    DONE = "done"
-    FAILED = "failed"
+Message = Any
+rejected = mp.rejected
 
 
 class RetransmitTimer:
@@ -84,29 +79,27 @@ class RetransmitTimer:
         self._factor = min(self._factor * 1.5, 32.0)
 
 
-class Mailbox:
-    """Messages of some types, queued for one waiting coroutine."""
+class TransferPort(AsvPort, Protocol):
+    """What a mission transfer needs of the link."""
 
-    def __init__(self, kinds: frozenset[str]) -> None:
-        self.kinds = kinds
-        self.queue: asyncio.Queue[Message] = asyncio.Queue()
+    transfer_state: TransferState
+    progress: MissionProgress
+    _rto: RetransmitTimer
+    _mission_lock: asyncio.Lock
 
-    async def get(self, timeout_s: float) -> Message | None:
-        try:
-            return await asyncio.wait_for(self.queue.get(), timeout_s)
-        except TimeoutError:
-            return None
+    def _for_us(self, msg: Message) -> bool: ...
 
+    def _publish(self, changes: dict[str, Any]) -> None: ...
 
 
 class Upload:
     """One mission upload (MISSION_COUNT, answer requests, final MISSION_ACK) with its state."""
 
-    def __init__(self, link: AsvLink, items: tuple[MissionItem, ...]) -> None:
+    def __init__(self, link: TransferPort, items: tuple[MissionItem, ...]) -> None:
         self.link = link
         target = link._target()
         self.wire = [item_to_wire(item, seq, target) for seq, item in enumerate(items)]
-        self.pending: Message = mavlink.MAVLink_mission_count_message(*target, len(items), MISSION_TYPE)
+        self.pending: Message = mp.count_message(target, len(items))
         self.highest_sent = -1
         self.sent_at = 0.0
         self.resent = False
@@ -116,7 +109,7 @@ class Upload:
         """True: ACCEPTED. False: an error ACK after the last item (ambiguous). None: silence after the last item."""
         link = self.link
         link.transfer_state = TransferState.SENDING_COUNT
-        with link._mailbox("MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK") as box:
+        with link._mailbox(*mp.REQUESTS, "MISSION_ACK") as box:
             self._transmit(self.pending, resent=False)
             deadline = time.monotonic() + link.config.transfer_timeout_s
             while True:
@@ -131,7 +124,7 @@ class Upload:
                 outcome = self._on_reply(msg)
                 if outcome is not None:
                     return outcome
-                if msg.get_type() in REQUESTS:
+                if msg.get_type() in mp.REQUESTS:
                     deadline = time.monotonic() + link.config.transfer_timeout_s
 
     def _transmit(self, msg: Message, resent: bool) -> None:
@@ -149,21 +142,25 @@ class Upload:
         return deadline
 
     def _on_reply(self, msg: Message) -> bool | None:
-        if msg.get_type() in REQUESTS:
+        if msg.get_type() in mp.REQUESTS:
             self._answer(msg.seq)
             return None
-        if msg.type == mavlink.MAV_MISSION_ACCEPTED:
-            return True if self.highest_sent == len(self.wire) - 1 else None
-        if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+        meaning = mp.upload_ack(msg.type, last_item_sent=self.highest_sent == len(self.wire) - 1)
+        if meaning is mp.UploadAck.DONE:
+            return True
+        if meaning is mp.UploadAck.EARLY:
+            return None
+        if meaning is mp.UploadAck.DUPLICATE:
             self._skip_ahead()
             return None
-        if msg.type == mavlink.MAV_MISSION_ERROR and self.highest_sent == len(self.wire) - 1:
+        if meaning is mp.UploadAck.AMBIGUOUS:
             self.last_error = int(msg.type)
             return False  # a refused last item, or ArduPilot's answer to it re-sent after a lost ACCEPTED
-        raise rejected(self.link.vehicle_id, msg.type, f"upload (at item {max(self.highest_sent, 0)} of {len(self.wire)})")
+        raise mp.rejected(self.link.vehicle_id, msg.type,
+                          f"upload (at item {max(self.highest_sent, 0)} of {len(self.wire)})")
 
     def _answer(self, seq: int) -> None:
-        if not 0 <= seq < len(self.wire):
+        if not mp.in_sequence(seq, len(self.wire)):
             return
         if seq > self.highest_sent:
             if self.highest_sent >= 0 and not self.resent and seq == self.highest_sent + 1:
@@ -176,7 +173,7 @@ class Upload:
     def _skip_ahead(self) -> None:
         """A re-sent item k was a duplicate: the vehicle has it and its request for k + 1 got lost.
 
-        ArduPilot only re-requests after 1 s; it accepts any item with the sequence number it
+        ArduPilot only re-requests after ``ARDUPILOT_REQUEST_RESEND_S`` (1 s); it accepts any item with the sequence number it
         expects, so send k + 1 now instead of waiting.
         """
         seq = self.pending.seq if self.pending.get_type() == "MISSION_ITEM_INT" else -1
@@ -185,29 +182,26 @@ class Upload:
             self._transmit(self.wire[seq + 1], resent=True)
 
     def _cancel(self) -> None:
-        target = self.link._target()
-        self.link._send(mavlink.MAVLink_mission_ack_message(*target, mavlink.MAV_MISSION_OPERATION_CANCELLED,
-                                                            MISSION_TYPE))
+        self.link._send(mp.ack_message(self.link._target(), mavlink.MAV_MISSION_OPERATION_CANCELLED))
 
 
 
-async def download_items(link: AsvLink) -> tuple[MissionItem, ...]:
+async def download_items(link: TransferPort) -> tuple[MissionItem, ...]:
     """Every item the vehicle holds, seq 0 (home) first."""
-    with link._mailbox("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_ACK") as box:
-        request_list = mavlink.MAVLink_mission_request_list_message(*link._target(), MISSION_TYPE)
-        count_msg = await exchange(link, box, request_list, lambda m: m.get_type() == "MISSION_COUNT",
-                                   "download (mission count)")
-        items = []
-        for seq in range(count_msg.count):
-            request = mavlink.MAVLink_mission_request_int_message(*link._target(), seq, MISSION_TYPE)
-            reply = await exchange(link, box, request, item_with_seq(seq),
-                                   f"download (item {seq} of {count_msg.count})")
-            items.append(item_from_wire(reply))
-        link._send(mavlink.MAVLink_mission_ack_message(*link._target(), mavlink.MAV_MISSION_ACCEPTED, MISSION_TYPE))
-    return tuple(items)
+    with link._mailbox("MISSION_COUNT", *mp.ITEMS, "MISSION_ACK") as box:
+        count_msg = await exchange(link, box, mp.request_list_message(link._target()),
+                                   lambda m: m.get_type() == "MISSION_COUNT", "download (mission count)")
+        receipt = mp.Receipt(count_msg.count)
+        while not receipt.complete:
+            seq = receipt.next_seq
+            reply = await exchange(link, box, mp.request_message(link._target(), seq), receipt.expects,
+                                   f"download (item {seq} of {receipt.count})")
+            receipt.take(reply)
+        link._send(mp.ack_message(link._target(), mp.ACCEPTED))
+    return tuple(item_from_wire(msg) for msg in receipt.items)
 
 
-async def exchange(link: AsvLink, box: Mailbox, request: Message, accept: Callable[[Message], bool],
+async def exchange(link: TransferPort, box: Mailbox, request: Message, accept: Callable[[Message], bool],
                    what: str) -> Message:
     """Send ``request`` until a message ``accept`` takes arrives; error ACKs and silence raise."""
     deadline = time.monotonic() + link.config.transfer_timeout_s
@@ -229,11 +223,11 @@ async def exchange(link: AsvLink, box: Mailbox, request: Message, accept: Callab
                 link._rto.sample(time.monotonic() - sent_at)
             link._rto.progress()
             return msg
-        if msg.get_type() == "MISSION_ACK" and msg.type != mavlink.MAV_MISSION_ACCEPTED:
-            raise rejected(link.vehicle_id, msg.type, what)
+        if msg.get_type() == "MISSION_ACK" and msg.type != mp.ACCEPTED:
+            raise mp.rejected(link.vehicle_id, msg.type, what)
 
 
-def check_deadline(link: AsvLink, deadline: float, what: str) -> None:
+def check_deadline(link: TransferPort, deadline: float, what: str) -> None:
     if time.monotonic() > deadline:
         raise LinkTimeout(
             f"{link.vehicle_id} stopped answering during mission {what}: nothing for "
@@ -242,14 +236,7 @@ def check_deadline(link: AsvLink, deadline: float, what: str) -> None:
             "(download it to be sure before starting)", result="TIMEOUT")
 
 
-def rejected(vehicle_id: str, code: int, what: str) -> MissionRejected:
-    name = mission_result_name(code)
-    advice = _MISSION_ADVICE.get(name, "check the mission items and the vehicle's messages")
-    return MissionRejected(f"{vehicle_id} rejected the mission {what}: {name}; {advice}. "
-                           "The vehicle keeps its previous mission.", result=name)
-
-
-async def upload_verified(link: AsvLink, mission: Mission) -> None:
+async def upload_verified(link: TransferPort, mission: Mission) -> None:
     """Upload (home as seq 0) and verify by download; raise on any difference.
 
     ArduRover answers NO_SPACE ("Only 0 items are supported") until its storage is up, ~1 s after boot: retried.
@@ -266,7 +253,7 @@ async def upload_verified(link: AsvLink, mission: Mission) -> None:
         await asyncio.sleep(1.0)
 
 
-async def _upload_and_verify(link: AsvLink, mission: Mission) -> None:
+async def _upload_and_verify(link: TransferPort, mission: Mission) -> None:
     upload = Upload(link, (home_item(mission.home),) + mission.items)
     acked = await upload.run()
     link.transfer_state = TransferState.VERIFYING
@@ -276,7 +263,7 @@ async def _upload_and_verify(link: AsvLink, mission: Mission) -> None:
         link._publish({"mission_count": len(mission.items)})
         return
     if acked is False and upload.last_error is not None:  # the vehicle really refused the last item
-        raise rejected(link.vehicle_id, upload.last_error,
+        raise mp.rejected(link.vehicle_id, upload.last_error,
                        f"upload (at item {len(mission.items)} of {len(mission.items)})")
     reason = "accepted" if acked else "did not confirm"
     raise MissionRejected(
@@ -285,12 +272,11 @@ async def _upload_and_verify(link: AsvLink, mission: Mission) -> None:
         "uploaded; retry, and do not start the boat before a successful upload", result="VERIFY_MISMATCH")
 
 
-async def clear_mission(link: AsvLink) -> None:
+async def clear_mission(link: TransferPort) -> None:
     """MISSION_CLEAR_ALL until the vehicle acknowledges it."""
     link._require_vehicle("clear the mission")
     async with link._mission_lock:
         with link._mailbox("MISSION_ACK") as box:
-            clear = mavlink.MAVLink_mission_clear_all_message(*link._target(), MISSION_TYPE)
-            await exchange(link, box, clear, lambda m: m.type == mavlink.MAV_MISSION_ACCEPTED, "clear")
+            await exchange(link, box, mp.clear_all_message(link._target()), lambda m: m.type == mp.ACCEPTED, "clear")
     link._publish({"mission_count": 0})
     link.progress = MissionProgress()

@@ -1,8 +1,10 @@
-"""MAVLink wire helpers of the ASV link: Rover modes, result names, mission items and the pre-upload checks.
+"""MAVLink wire helpers of the ASV link: Rover modes, result names, item comparison and the pre-upload checks.
 
-Pure functions of pymavlink messages and :mod:`groundstation.model` values; no I/O. ArduPilot's
-quirks are written here once: it answers downloads with the non-INT frame numbers, and a DO item
-uploaded in frame 2 (MISSION) downloads in frame 0 (GLOBAL) - the frame of a DO item carries no
+Pure functions of pymavlink messages and :mod:`groundstation.model` values; no I/O. The mission
+protocol and the items on the wire are :mod:`groundstation.protocol.mission` and
+:mod:`~groundstation.protocol.mission_items`, shared with the mock ASV (their names are re-exported
+here). ArduPilot's quirks on this side: it answers downloads with the non-INT frame numbers, and a DO
+item uploaded in frame 2 (MISSION) downloads in frame 0 (GLOBAL) - the frame of a DO item carries no
 meaning, so :func:`same_item` ignores it.
 """
 
@@ -10,7 +12,6 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Callable
 from typing import Any
 
 from pymavlink import mavutil
@@ -18,7 +19,13 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.errors import CommandDenied, GeometryError, LinkError, SpacingError
 from groundstation.geo import geodesic_distance_m
-from groundstation.model import GeoPoint, MavCmd, MavFrame, Mission, MissionItem
+from groundstation.model import MavCmd, Mission, MissionItem
+from groundstation.protocol.mission_items import (GLOBAL_FRAMES, MISSION_TYPE, NAV_LAST, frame_class, has_position,
+                                                   valid_position, wire_xy)
+
+__all__ = ["GLOBAL_FRAMES", "MISSION_TYPE", "MODE_NAMES", "NAV_LAST", "ROVER_MODES", "check_mission", "command_name",
+           "command_result_name", "denied", "first_difference", "same_item", "servo_channels", "servo_conflicts",
+           "short_legs"]
 
 Message = Any  # a pymavlink MAVLink_message
 Address = tuple[str, int]
@@ -27,24 +34,6 @@ Address = tuple[str, int]
 ROVER_MODES: dict[str, int] = {name: num for num, name in mavutil.mode_mapping_rover.items()}
 MODE_NAMES: dict[int, str] = dict(mavutil.mode_mapping_rover)
 
-MISSION_TYPE = mavlink.MAV_MISSION_TYPE_MISSION
-REQUESTS = frozenset({"MISSION_REQUEST", "MISSION_REQUEST_INT"})
-NAV_LAST = 95  # MAV_CMD_NAV_LAST: commands below it are navigation commands
-GLOBAL_FRAMES = {int(MavFrame.GLOBAL), int(MavFrame.GLOBAL_RELATIVE_ALT), int(MavFrame.GLOBAL_INT),
-                  int(MavFrame.GLOBAL_RELATIVE_ALT_INT), 10, 11}  # 10/11: terrain-alt frames
-# ArduPilot answers downloads with the non-INT frame numbers; they mean the same here.
-_FRAME_CLASS = {int(MavFrame.GLOBAL_INT): int(MavFrame.GLOBAL),
-                int(MavFrame.GLOBAL_RELATIVE_ALT_INT): int(MavFrame.GLOBAL_RELATIVE_ALT), 11: 10}
-
-_MISSION_ADVICE = {
-    "NO_SPACE": "the vehicle cannot store that many items: split the mission or raise its mission storage",
-    "DENIED": "the vehicle refuses uploads now (another transfer in progress, or armed and busy): "
-              "wait, or hold the vehicle, and retry",
-    "OPERATION_CANCELLED": "the vehicle cancelled the transfer (it waited too long for an item): retry",
-    "UNSUPPORTED": "the vehicle does not support one of the items: check commands and frames",
-    "UNSUPPORTED_FRAME": "an item uses a frame the vehicle does not support: use GLOBAL(_RELATIVE_ALT)_INT",
-    "INVALID_SEQUENCE": "the items arrived out of order: retry",
-}
 _COMMAND_ADVICE = {
     "DENIED": "the vehicle refuses it in its present state: check its pre-arm checks, mode and GPS",
     "TEMPORARILY_REJECTED": "the vehicle is busy: retry in a moment",
@@ -53,69 +42,18 @@ _COMMAND_ADVICE = {
 }
 
 
-def mission_result_name(code: int) -> str:
-    """``MAV_MISSION_RESULT`` number -> short name, e.g. 4 -> ``NO_SPACE``."""
-    entry = mavlink.enums["MAV_MISSION_RESULT"].get(code)
-    return entry.name.removeprefix("MAV_MISSION_") if entry else f"RESULT_{code}"
-
-
 def command_result_name(code: int) -> str:
     """``MAV_RESULT`` number -> short name, e.g. 2 -> ``DENIED``."""
     entry = mavlink.enums["MAV_RESULT"].get(code)
     return entry.name.removeprefix("MAV_RESULT_") if entry else f"RESULT_{code}"
 
 
-
-# --------------------------------------------------------------------------- wire helpers
+# --------------------------------------------------------------------------- comparison and checks
 
 
 def _positional(item: MissionItem) -> bool:
-    return (item.command < NAV_LAST and item.command != MavCmd.NAV_RETURN_TO_LAUNCH
-            and item.frame in GLOBAL_FRAMES and math.isfinite(item.param5) and math.isfinite(item.param6))
-
-
-def _int_param(value: float) -> int:
-    return int(round(value)) if math.isfinite(value) else 0
-
-
-#: Commands whose param4 (yaw) may be NaN: ArduPilot's AP_Mission::sanity_check_params refuses NaN in
-#: params 1-4 of every other item (MISSION_ACK INVALID_PARAMn), e.g. a DO_SET_SERVO with param3 NaN.
-NAN_PARAM4_COMMANDS = frozenset({int(MavCmd.NAV_WAYPOINT), int(MavCmd.NAV_LAND), int(MavCmd.NAV_TAKEOFF), 84, 85})
-
-
-def wire_params(item: MissionItem) -> tuple[float, float, float, float, float]:
-    """param1-4 and z as ArduPilot takes them: NaN ("unset") becomes 0 except where it is allowed."""
-    p4 = item.param4 if item.command in NAN_PARAM4_COMMANDS else _finite(item.param4)
-    return _finite(item.param1), _finite(item.param2), _finite(item.param3), p4, _finite(item.param7)
-
-
-def _finite(value: float) -> float:
-    return value if math.isfinite(value) else 0.0
-
-
-def item_to_wire(item: MissionItem, seq: int, target: tuple[int, int]) -> Message:
-    """A :class:`MissionItem` as a ``MISSION_ITEM_INT`` (lat/lon as degE7 in global frames, NaN params as 0)."""
-    x, y = _wire_xy(item)
-    p1, p2, p3, p4, z = wire_params(item)
-    return mavlink.MAVLink_mission_item_int_message(
-        target[0], target[1], seq, item.frame, item.command, 0, int(item.autocontinue), p1, p2, p3, p4, x, y, z,
-        MISSION_TYPE)
-
-
-def item_from_wire(msg: Message) -> MissionItem:
-    """A ``MISSION_ITEM_INT`` (or legacy ``MISSION_ITEM``) as a :class:`MissionItem`."""
-    x, y = float(msg.x), float(msg.y)
-    if msg.get_type() == "MISSION_ITEM_INT" and msg.frame in GLOBAL_FRAMES:
-        x, y = msg.x / 1e7, msg.y / 1e7
-    return MissionItem(command=msg.command, frame=msg.frame, param1=msg.param1, param2=msg.param2,
-                       param3=msg.param3, param4=msg.param4, param5=x, param6=y, param7=msg.z,
-                       autocontinue=bool(msg.autocontinue))
-
-
-def home_item(home: GeoPoint) -> MissionItem:
-    """Seq 0 as ArduPilot writes it: a NAV_WAYPOINT at home."""
-    return MissionItem(int(MavCmd.NAV_WAYPOINT), int(MavFrame.GLOBAL_INT), 0.0, 0.0, 0.0, 0.0,
-                       home.lat_deg, home.lon_deg, home.alt_m)
+    return (has_position(item.command) and item.frame in GLOBAL_FRAMES and math.isfinite(item.param5)
+            and math.isfinite(item.param6))
 
 
 def _f32(value: float) -> float:
@@ -129,12 +67,6 @@ def _same_param(a: float, b: float) -> bool:
     return a0 == b0 or math.isclose(a0, b0, rel_tol=1e-6, abs_tol=1e-6)
 
 
-def _wire_xy(item: MissionItem) -> tuple[int, int]:
-    """x, y as they go on the wire in MISSION_ITEM_INT (degE7 in global frames)."""
-    scale = 1e7 if item.frame in GLOBAL_FRAMES else 1.0
-    return _int_param(item.param5 * scale), _int_param(item.param6 * scale)
-
-
 def same_item(a: MissionItem, b: MissionItem) -> bool:
     """Whether two items mean the same on the vehicle (wire precision, frame aliases).
 
@@ -143,11 +75,11 @@ def same_item(a: MissionItem, b: MissionItem) -> bool:
     """
     if a.command != b.command:
         return False
-    (ax, ay), (bx, by) = _wire_xy(a), _wire_xy(b)
+    (ax, ay), (bx, by) = wire_xy(a), wire_xy(b)
     if a.command >= NAV_LAST:
         if (ax, ay) != (bx, by):
             return False
-    elif _FRAME_CLASS.get(a.frame, a.frame) != _FRAME_CLASS.get(b.frame, b.frame):
+    elif frame_class(a.frame) != frame_class(b.frame):
         return False
     elif abs(ax - bx) > (1 if a.frame in GLOBAL_FRAMES else 0) or abs(ay - by) > (1 if a.frame in GLOBAL_FRAMES else 0):
         return False
@@ -187,9 +119,8 @@ def check_mission(mission: Mission, min_spacing_m: float) -> None:
         raise LinkError(f"mission for {mission.vehicle_id} is a {mission.kind} mission; the ASV link "
                         "only uploads ASV missions")
     for number, item in enumerate(mission.items, start=1):
-        if item.frame in GLOBAL_FRAMES and item.command < NAV_LAST and item.command != MavCmd.NAV_RETURN_TO_LAUNCH:
-            if not (math.isfinite(item.lat_deg) and math.isfinite(item.lon_deg)
-                    and -90 <= item.lat_deg <= 90 and -180 <= item.lon_deg <= 180):
+        if item.frame in GLOBAL_FRAMES and has_position(item.command):
+            if not valid_position(item.lat_deg, item.lon_deg):
                 raise GeometryError(f"mission item {number} has no valid position "
                                     f"(lat={item.lat_deg}, lon={item.lon_deg}); fix the plan")
     legs = short_legs(mission.items, min_spacing_m)
@@ -202,10 +133,6 @@ def check_mission(mission: Mission, min_spacing_m: float) -> None:
         err.legs = legs  # type: ignore[attr-defined]
         raise err
 
-
-
-def item_with_seq(seq: int) -> Callable[[Message], bool]:
-    return lambda m: m.get_type() in ("MISSION_ITEM_INT", "MISSION_ITEM") and m.seq == seq
 
 
 def command_name(command: int) -> str:

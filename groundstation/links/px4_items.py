@@ -1,6 +1,7 @@
 """Mission items between the project's :class:`~groundstation.model.MissionItem` and MAVSDK's MissionRaw items.
 
-Pure functions: the conversion (MISSION_ITEM_INT, lat/lon * 1e7 in global frames), the read-back
+Pure functions: the conversion (MISSION_ITEM_INT, lat/lon * 1e7 in global frames: the shared
+:mod:`groundstation.protocol.mission_items`, as the ASV link and the mock ASV use it), the read-back
 comparison, the inferred sprayer state along a mission (:func:`sprayer_table`) and what PX4 v1.16 refuses
 as a mission item (:func:`unsupported_items`), so a refusal names its real cause.
 """
@@ -12,11 +13,12 @@ from typing import Any
 
 from mavsdk.asyncio.plugins.mission_raw import MissionItem as RawItem
 
-from groundstation.model import MavCmd, MavFrame, Mission, MissionItem
+from groundstation.model import MavCmd, Mission, MissionItem
+from groundstation.protocol.mission_items import GLOBAL_FRAMES, frame_class, item_from_fields, wire_xy
 
-#: Frames that mean the same on download (PX4 reports int frames in int mode).
-_SAME_FRAME = {MavFrame.GLOBAL: MavFrame.GLOBAL_INT, MavFrame.GLOBAL_RELATIVE_ALT: MavFrame.GLOBAL_RELATIVE_ALT_INT}
-GLOBAL_FRAMES = frozenset({0, 3, 5, 6})
+__all__ = ["GLOBAL_FRAMES", "PX4_UNSUPPORTED_COMMANDS", "from_raw_item", "items_differ", "sprayer_table",
+           "to_raw_items", "unsupported_items"]
+
 #: Position commands: the only ones PX4 takes in a global frame.
 _NAV_COMMANDS = frozenset({16, 17, 18, 19, 20, 21, 22, 31, 84, 85, 93})
 #: Commands PX4 v1.16 answers UNSUPPORTED as mission items (checked on PX4 v1.16 SITL).
@@ -24,28 +26,19 @@ PX4_UNSUPPORTED_COMMANDS = {int(MavCmd.DO_SET_SERVO): "DO_SET_SERVO (183)",
                             int(MavCmd.COMPONENT_ARM_DISARM): "COMPONENT_ARM_DISARM (400)"}
 
 
-def _x_y(item: MissionItem) -> tuple[int, int]:
-    if item.frame in GLOBAL_FRAMES:
-        return int(round(item.param5 * 1e7)), int(round(item.param6 * 1e7))
-    return (int(round(item.param5)) if math.isfinite(item.param5) else 0,
-            int(round(item.param6)) if math.isfinite(item.param6) else 0)
-
-
 def to_raw_items(mission: Mission) -> list[RawItem]:
     """Mission items as MAVSDK MissionRaw items (MISSION_ITEM_INT: lat/lon * 1e7), item 0 current."""
     raw = []
     for seq, item in enumerate(mission.items):
-        x, y = _x_y(item)
+        x, y = wire_xy(item)
         raw.append(RawItem(seq, int(item.frame), int(item.command), int(seq == 0), int(item.autocontinue),
                            item.param1, item.param2, item.param3, item.param4, x, y, item.param7, 0))
     return raw
 
 
 def from_raw_item(raw: Any) -> MissionItem:
-    frame = int(raw.frame)
-    scale = 1e-7 if frame in GLOBAL_FRAMES else 1.0
-    return MissionItem(int(raw.command), frame, raw.param1, raw.param2, raw.param3, raw.param4,
-                       raw.x * scale, raw.y * scale, raw.z, autocontinue=bool(raw.autocontinue))
+    """A downloaded MissionRaw item (MISSION_ITEM_INT fields) as a :class:`MissionItem`."""
+    return item_from_fields(raw, degrees_e7=True)
 
 
 def _same_float(a: float, b: float) -> bool:
@@ -59,9 +52,7 @@ def items_differ(sent: list[RawItem], got: list[RawItem]) -> str | None:
     if len(sent) != len(got):
         return f"the vehicle holds {len(got)} items, {len(sent)} were sent"
     for a, b in zip(sent, got):
-        frame_a = _SAME_FRAME.get(a.frame, a.frame)
-        frame_b = _SAME_FRAME.get(b.frame, b.frame)
-        same = (a.command == b.command and frame_a == frame_b and a.x == b.x and a.y == b.y
+        same = (a.command == b.command and frame_class(a.frame) == frame_class(b.frame) and a.x == b.x and a.y == b.y
                 and all(_same_float(p, q) for p, q in zip(
                     (a.param1, a.param2, a.param3, a.param4, a.z), (b.param1, b.param2, b.param3, b.param4, b.z))))
         if not same:

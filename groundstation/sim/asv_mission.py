@@ -8,18 +8,24 @@ is off; the vehicle re-requests an item after ``request_resend_s`` and cancels a
 download during an upload ``DENIED``; NaN in params 1-4 ``INVALID_PARAMn`` (a NAV item's param4 may be
 NaN); a DO item downloads in frame 0. Unlike ArduPilot the previous mission is kept until a whole
 upload succeeded, as the MAVLink spec asks.
+
+The protocol itself (messages, the sequencing of a transfer, the item rules and conversions) is
+:mod:`groundstation.protocol.mission` / :mod:`~groundstation.protocol.mission_items`, shared with the
+ASV link; this module adds what the boat decides (what it stores, when it re-requests or gives up).
 """
 
 from __future__ import annotations
 
 import logging
-import math
 import time
 from dataclasses import dataclass, field
 from enum import Enum
 from typing import Any
 
-from groundstation.model import MavCmd
+from groundstation.protocol import mission as mp
+from groundstation.protocol.mission_items import (MISSION_TYPE, NAV_LAST, as_item_int, as_legacy_item,
+                                                   download_frame, home_item, item_to_wire, readdressed,
+                                                   sanity_check)
 from groundstation.sim.transport import DIALECT as mavlink
 
 log = logging.getLogger(__name__)
@@ -33,11 +39,8 @@ SUPPORTED_MISSION_COMMANDS = frozenset({
     177, 178, 179, 181, 182, 183, 184,   # DO: JUMP, CHANGE_SPEED, SET_HOME, SET_RELAY, REPEAT_RELAY, SET_SERVO, REPEAT_SERVO
     189, 205, 206, 211, 223,             # DO: LAND_START, MOUNT_CONTROL, SET_CAM_TRIGG_DIST, GRIPPER, ENGINE_CONTROL
 })
-_NAV_LAST = 95
-_NAN_PARAM4 = frozenset({16, 21, 22, 84, 85})  # NAV_WAYPOINT, LAND, TAKEOFF, VTOL_*: yaw may be NaN
-_GLOBAL_FRAMES = {0, 3, 5, 6, 10, 11}
-_DOWNLOAD_FRAME = {5: 0, 6: 3, 11: 10}  # ArduPilot reports non-INT frame numbers
-_MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+_NAV_LAST = NAV_LAST
+_MISSION = MISSION_TYPE
 
 
 class UploadState(Enum):
@@ -47,18 +50,29 @@ class UploadState(Enum):
 
 @dataclass
 class _Receive:
-    """An upload in progress: who sends it, what arrived, when."""
+    """An upload in progress: who sends it, what arrived (:class:`~groundstation.protocol.mission.Receipt`), when."""
 
     sysid: int
     compid: int
     count: int
-    items: list[Message] = field(default_factory=list)
+    receipt: mp.Receipt = field(init=False)
     last_receive: float = 0.0
     last_request: float = 0.0
 
+    def __post_init__(self) -> None:
+        self.receipt = mp.Receipt(self.count)
+
+    @property
+    def sender(self) -> tuple[int, int]:
+        return self.sysid, self.compid
+
     @property
     def next_seq(self) -> int:
-        return len(self.items)
+        return self.receipt.next_seq
+
+    @property
+    def items(self) -> list[Message]:
+        return self.receipt.items
 
 
 class MissionServer:
@@ -71,10 +85,10 @@ class MissionServer:
     # ---------------------------------------------------------------- mission upload
 
     def _on_mission_count(self, msg: Message) -> None:
-        if getattr(msg, "mission_type", _MISSION) != _MISSION:
+        if not mp.is_mission_type(msg):
             self._mission_ack(msg, mavlink.MAV_MISSION_UNSUPPORTED)
             return
-        if self._rx is not None and (self._rx.sysid, self._rx.compid) != (msg.get_srcSystem(), msg.get_srcComponent()):
+        if self._rx is not None and self._rx.sender != mp.sender(msg):
             self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
             return
         reject = self._count_rejection(msg.count)
@@ -82,7 +96,7 @@ class MissionServer:
             self._rx, self.upload_state = None, UploadState.IDLE
             self._mission_ack(msg, reject)
             return
-        self._rx = _Receive(msg.get_srcSystem(), msg.get_srcComponent(), msg.count, last_receive=time.monotonic())
+        self._rx = _Receive(*mp.sender(msg), msg.count, last_receive=time.monotonic())
         self.upload_state = UploadState.RECEIVING
         if msg.count == 0:
             self._finish_upload(msg)
@@ -91,7 +105,7 @@ class MissionServer:
 
     def _count_rejection(self, count: int) -> int | None:
         if self.faults.mission_reject:
-            return int(getattr(mavlink, f"MAV_MISSION_{self.faults.mission_reject}"))
+            return mp.result_code(self.faults.mission_reject)
         if count - 1 > self.max_items:
             self._statustext(f"Only {self.max_items} items are supported", mavlink.MAV_SEVERITY_WARNING)
             return mavlink.MAV_MISSION_NO_SPACE
@@ -101,19 +115,17 @@ class MissionServer:
         rx = self._rx
         assert rx is not None
         rx.last_request = time.monotonic()
-        request = mavlink.MAVLink_mission_request_message if self.legacy_requests else \
-            mavlink.MAVLink_mission_request_int_message
-        self._send(request(rx.sysid, rx.compid, rx.next_seq, _MISSION))
+        self._send(mp.request_message(rx.sender, rx.next_seq, legacy=self.legacy_requests))
 
     def _on_mission_item(self, msg: Message) -> None:
         rx = self._rx
         if rx is None:
             self._mission_ack(msg, mavlink.MAV_MISSION_ERROR)   # ArduPilot: item outside an upload
             return
-        if msg.seq != rx.next_seq:
+        if not rx.receipt.expects(msg):
             self._mission_ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE)
             return
-        if (msg.get_srcSystem(), msg.get_srcComponent()) != (rx.sysid, rx.compid):
+        if mp.sender(msg) != rx.sender:
             self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
             return
         result = self._check_item(msg)
@@ -122,9 +134,9 @@ class MissionServer:
             self._mission_ack(msg, result)
             return
         self.received_item_types[msg.get_type()] += 1
-        rx.items.append(_as_item_int(msg))
+        rx.receipt.take(as_item_int(msg))
         rx.last_receive = time.monotonic()
-        if rx.next_seq == rx.count:
+        if rx.receipt.complete:
             self._finish_upload(msg)
         else:
             self._request_next()
@@ -134,19 +146,7 @@ class MissionServer:
             return mavlink.MAV_MISSION_ERROR
         if msg.seq == 0:
             return mavlink.MAV_MISSION_ACCEPTED     # home: accepted and ignored
-        if msg.command not in SUPPORTED_MISSION_COMMANDS:
-            return mavlink.MAV_MISSION_UNSUPPORTED
-        for number, value in enumerate((msg.param1, msg.param2, msg.param3, msg.param4), start=1):
-            if math.isnan(value) and not (number == 4 and msg.command in _NAN_PARAM4):  # AP_Mission::sanity_check_params
-                return int(getattr(mavlink, f"MAV_MISSION_INVALID_PARAM{number}"))
-        positional = msg.command < _NAV_LAST and msg.command not in (20, 93)
-        if positional and msg.frame not in _GLOBAL_FRAMES:
-            return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
-        if positional and not -90e7 <= _latlon_e7(msg)[0] <= 90e7:
-            return mavlink.MAV_MISSION_INVALID_PARAM5_X
-        if positional and not -180e7 <= _latlon_e7(msg)[1] <= 180e7:
-            return mavlink.MAV_MISSION_INVALID_PARAM6_Y
-        return mavlink.MAV_MISSION_ACCEPTED
+        return sanity_check(msg, SUPPORTED_MISSION_COMMANDS)   # AP_Mission::sanity_check_params and the frame
 
     def _finish_upload(self, msg: Message) -> None:
         assert self._rx is not None
@@ -165,8 +165,7 @@ class MissionServer:
         now = time.monotonic()
         if now - rx.last_receive > self.upload_timeout_s:
             self._rx, self.upload_state = None, UploadState.IDLE
-            self._send(mavlink.MAVLink_mission_ack_message(rx.sysid, rx.compid,
-                                                           mavlink.MAV_MISSION_OPERATION_CANCELLED, _MISSION))
+            self._send(mp.ack_message(rx.sender, mavlink.MAV_MISSION_OPERATION_CANCELLED))
             self._statustext("Mission upload timeout", mavlink.MAV_SEVERITY_WARNING)
         elif now - rx.last_request > self.request_resend_s:
             self._request_next()
@@ -177,34 +176,28 @@ class MissionServer:
         if self._rx is not None:
             self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
             return
-        self._send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
-                                                         len(self.mission) + 1, _MISSION))
+        self._send(mp.count_message(mp.sender(msg), len(self.mission) + 1))
 
     def _on_item_request(self, msg: Message) -> None:
         if self._rx is not None:
             self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
             return
-        if not 0 <= msg.seq <= len(self.mission):
-            self._send(mavlink.MAVLink_mission_count_message(msg.get_srcSystem(), msg.get_srcComponent(),
-                                                             len(self.mission) + 1, _MISSION))
+        if not mp.in_sequence(msg.seq, len(self.mission) + 1):
+            self._send(mp.count_message(mp.sender(msg), len(self.mission) + 1))
             self._mission_ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE)
             return
         item = self._home_item() if msg.seq == 0 else self.mission[msg.seq - 1]
-        if msg.get_type() == "MISSION_REQUEST":
-            self._send(_as_legacy_item(item, msg, int(msg.seq == self.current_seq)))
-            return
-        self._send(mavlink.MAVLink_mission_item_int_message(
-            msg.get_srcSystem(), msg.get_srcComponent(), msg.seq, _download_frame(item),
-            item.command, int(msg.seq == self.current_seq), item.autocontinue, item.param1, item.param2,
-            item.param3, item.param4, item.x, item.y, item.z, _MISSION))
+        frame, current = download_frame(item.command, item.frame), int(msg.seq == self.current_seq)
+        if msg.get_type() == "MISSION_REQUEST":   # ArduPilot answers it with a legacy MISSION_ITEM (degrees)
+            self._send(as_legacy_item(item, mp.sender(msg), frame, current))
+        else:
+            self._send(readdressed(item, mp.sender(msg), frame, current))
 
     def _home_item(self) -> Message:
-        return mavlink.MAVLink_mission_item_int_message(
-            0, 0, 0, 0, MavCmd.NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, round(self.home.lat_deg * 1e7),
-            round(self.home.lon_deg * 1e7), self.home.alt_m, _MISSION)
+        return item_to_wire(home_item(self.home), 0, (0, 0))
 
     def _on_clear_all(self, msg: Message) -> None:
-        if self._rx is not None and (self._rx.sysid, self._rx.compid) != (msg.get_srcSystem(), msg.get_srcComponent()):
+        if self._rx is not None and self._rx.sender != mp.sender(msg):
             self._mission_ack(msg, mavlink.MAV_MISSION_DENIED)
             return
         self._rx, self.upload_state = None, UploadState.IDLE
@@ -221,36 +214,3 @@ class MissionServer:
 
     def _on_set_current_msg(self, msg: Message) -> None:
         self._set_current(msg.seq)
-
-
-
-def _latlon_e7(msg: Message) -> tuple[float, float]:
-    if msg.get_type() == "MISSION_ITEM":
-        return msg.x * 1e7, msg.y * 1e7
-    return float(msg.x), float(msg.y)
-
-
-def _as_item_int(msg: Message) -> Message:
-    """Store every item as MISSION_ITEM_INT (a legacy MISSION_ITEM is converted)."""
-    if msg.get_type() == "MISSION_ITEM_INT":
-        return msg
-    global_frame = msg.frame in _GLOBAL_FRAMES
-    x = round(msg.x * 1e7) if global_frame else round(msg.x)
-    y = round(msg.y * 1e7) if global_frame else round(msg.y)
-    return mavlink.MAVLink_mission_item_int_message(msg.target_system, msg.target_component, msg.seq, msg.frame,
-                                                    msg.command, 0, msg.autocontinue, msg.param1, msg.param2,
-                                                    msg.param3, msg.param4, x, y, msg.z, _MISSION)
-
-
-def _as_legacy_item(item: Message, request: Message, current: int) -> Message:
-    """ArduPilot answers a legacy MISSION_REQUEST with a legacy MISSION_ITEM (float degrees)."""
-    scale = 1e-7 if item.frame in _GLOBAL_FRAMES else 1.0
-    return mavlink.MAVLink_mission_item_message(
-        request.get_srcSystem(), request.get_srcComponent(), item.seq, _download_frame(item),
-        item.command, current, item.autocontinue, item.param1, item.param2, item.param3, item.param4,
-        item.x * scale, item.y * scale, item.z, _MISSION)
-
-
-def _download_frame(item: Message) -> int:
-    """ArduPilot's frame numbers on download: non-INT, and 0 for a DO item (it stores no frame for those)."""
-    return 0 if item.command >= _NAV_LAST else _DOWNLOAD_FRAME.get(item.frame, item.frame)
