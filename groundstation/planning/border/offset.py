@@ -33,6 +33,7 @@ PUSH_OUT_FRACTIONS = (0.05, 0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0)
 
 
 def nearest_index(ring_xy: np.ndarray, xy: tuple[float, float]) -> int:
+    """Index of the ring point nearest ``xy``."""
     return int(np.argmin(np.hypot(ring_xy[:, 0] - xy[0], ring_xy[:, 1] - xy[1])))
 
 
@@ -111,6 +112,7 @@ def offset_loops_indexed(oil: BaseGeometry, params: BorderParams, turn_radius_m:
 
 
 def check_border_params(params: BorderParams) -> None:
+    """An error saying what to change when the border offset or the waypoint spacing is not > 0."""
     if not (params.border_offset_m > 0 and math.isfinite(params.border_offset_m)):
         raise GeometryError(f"border offset {params.border_offset_m} m must be > 0; give --border-offset-m > 0")
     if not (params.spacing_m > 0 and math.isfinite(params.spacing_m)):
@@ -185,6 +187,7 @@ def flight_sequence(loops: Sequence[np.ndarray], oil: OilIndex,
 
 def plan_offset(spill: Spill, asv: VehicleProfile, params: BorderParams,
                 start_enu: tuple[float, float]) -> BorderPlan:
+    """One ASV's offset loop(s) round the spill, from ``start_enu``."""
     t0 = time.perf_counter()
     loops, pushed_m, index = offset_loops_indexed(spill.geometry, params, asv.turn_radius_m, start_enu)
     return offset_plan(spill, asv, params, loops, index, pushed_m, t0)

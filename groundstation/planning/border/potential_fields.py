@@ -192,6 +192,7 @@ _STATUS_NOTE = {
 
 def plan_field(spill: Spill, asv: VehicleProfile, params: BorderParams,
                start_enu: tuple[float, float]) -> BorderPlan:
+    """One ASV's plan by method I, II or III: the field run from ``start_enu``, thinned to waypoints."""
     t0 = time.perf_counter()
     run = run_field_method(params.method, spill.geometry, params, start_enu,
                            step_m=asv.max_speed_mps * FIELD_PERIOD_S)

@@ -1,6 +1,7 @@
 """Sweep-angle search (pure): a coarse fan and the hull edges ranked by snake cost, then refined.
 
-Stage 2 of the boustrophedon: which directions are worth planning in full.
+In the boustrophedon, it picks the directions worth planning in full (ranked on :mod:`.swaths` bands
+flown as :mod:`.routing`'s band snake).
 """
 
 from __future__ import annotations

@@ -27,4 +27,5 @@ def route_length_objective(legs_xy: np.ndarray, launch_xy: np.ndarray, profile: 
 
 def tour_cost(a_pts: np.ndarray, b_pts: np.ndarray, launch_xy: np.ndarray, profile: VehicleProfile,
               objective: Objective) -> float:
+    """``objective`` of the legs a_pts[i] -> b_pts[i] flown in order."""
     return objective(np.stack([a_pts, b_pts], 1).reshape(-1, 2), launch_xy, profile)

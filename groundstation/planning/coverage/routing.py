@@ -1,6 +1,6 @@
 """Leg ordering (pure): band snake, cell tours (greedy + 2-opt, or exact Held-Karp), the cheaper kept.
 
-Stage 3 of the boustrophedon: the unordered legs of :mod:`.swaths` become a flight order.
+In the boustrophedon, the unordered legs of :mod:`.swaths` become a flight order here.
 """
 
 from __future__ import annotations

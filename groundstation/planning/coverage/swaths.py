@@ -1,7 +1,7 @@
 """Swath bands and their spray legs (pure): the sweep frame, the band grid, exact scanline extents.
 
-Stage 1 of the boustrophedon: per band of width L, the slick's extent inside it (every boundary
-edge clipped to the band) gives the unordered legs; :func:`swath_union` is their sprayed footprint.
+Per band of width L, the slick's extent inside it (every boundary edge clipped to the band)
+gives the boustrophedon's unordered legs; :func:`swath_union` is their sprayed footprint.
 """
 
 from __future__ import annotations
