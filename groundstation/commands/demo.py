@@ -1,6 +1,6 @@
 """``groundstation demo``: the whole operation hands-free against the mock vehicles (see
-:mod:`groundstation.service.demo`), or with ``--plan-only`` just the planning demo on the thesis'
-slick (missions/thesis-blob.geojson) into out/demo.
+:mod:`groundstation.demo`, which wires them to the service from outside), or with ``--plan-only`` just
+the planning demo on the thesis' slick (missions/thesis-blob.geojson) into out/demo.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ DEMO_OUT = Path("out") / "demo"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``demo`` to the CLI."""
-    from groundstation.service.demo import add_demo_arguments
+    from groundstation.demo.options import add_demo_arguments
 
     p = subparsers.add_parser(
         "demo", help="run the whole operation with mock vehicles and the dashboard (or --plan-only)",
@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     """The service demo, or the planning demo with ``--plan-only``."""
     if args.plan_only:
         return run_plan_demo(args.slick or DEMO_SPILL, args.out)
-    from groundstation.service.demo import run_demo
+    from groundstation.demo.run import run_demo
 
     return run_demo(args)
 

@@ -23,7 +23,7 @@ def test_headless_demo_at_10x(tmp_path: Path, drift_model: str) -> None:
     report_path = tmp_path / "report.json"
     started = time.monotonic()
     proc = subprocess.run(
-        [sys.executable, "-m", "groundstation.service.demo", "--headless", "--speed", "10", "--port", "0",
+        [sys.executable, "-m", "groundstation.demo", "--headless", "--speed", "10", "--port", "0",
          "--drift-model", drift_model,
          "--report", str(report_path), "--data-dir", str(tmp_path / "data"), "--timeout", "290"],
         cwd=ROOT, capture_output=True, text=True, timeout=320)

@@ -6,7 +6,7 @@ import math
 
 from shapely.geometry import box
 
-from groundstation.service.demo import asv_clearance, loop_closed, uav_coverage
+from groundstation.demo.report import asv_clearance, loop_closed, uav_coverage
 from groundstation.sim.world import World
 
 

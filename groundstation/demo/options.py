@@ -1,0 +1,27 @@
+"""The demo's command-line options (argparse only: the CLI reads them without starting anything)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_demo_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--headless", action="store_true", help="no browser; run to completion and exit")
+    parser.add_argument("--speed", type=float, default=5.0, help="simulated seconds per wall second (default 5)")
+    parser.add_argument("--report", type=Path, help="write the JSON mission report here")
+    parser.add_argument("--port", type=int, default=8080, help="service port (0 = any free port; default 8080)")
+    parser.add_argument("--no-browser", action="store_true", help="do not open the dashboard")
+    parser.add_argument("--slick", type=Path, help="slick outline (GeoJSON, WGS84) instead of the synthetic blob")
+    parser.add_argument("--seed", type=int, default=3, help="seed of the synthetic slick (default 3)")
+    parser.add_argument("--radius-m", type=float, default=50.0, help="radius of the synthetic slick (default 50)")
+    parser.add_argument("--drift-mps", type=float, default=0.1,
+                        help="slick drift speed towards the north-east, m/s (default 0.1))")
+    parser.add_argument("--drift-model", choices=("forecast", "estimate", "none"), default="forecast",
+                        help="what the service knows of the drift: the forecast current (the simulator's own; "
+                             "default), only what it measures with the camera, or nothing (it then plans as if the "
+                             "slick stood still)")
+    parser.add_argument("--rate-kg-per-ha", type=float, default=4.0,
+                        help="powder application rate (default 4 kg/ha: one 4.9 kg load covers the demo slick)")
+    parser.add_argument("--data-dir", type=Path, help="service data directory (default: a temporary one)")
+    parser.add_argument("--timeout", type=float, default=280.0, help="give up after this many wall seconds")
