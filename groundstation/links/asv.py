@@ -5,6 +5,7 @@ The link is split by protocol part:
 * :mod:`~groundstation.links.asv_wire` - modes, result names, item comparison, the spacing and servo checks;
 * :mod:`~groundstation.links.asv_transfer` - mission transfers over :mod:`groundstation.protocol.mission`;
 * :mod:`~groundstation.links.asv_params` - parameters: servo functions, the GCS failsafe;
+* :mod:`~groundstation.links.asv_commands` - commands (COMMAND_LONG / ACK, waiting out a starting boat);
 * :mod:`~groundstation.links.asv_telemetry` - telemetry and the progress of this mission;
 * :mod:`~groundstation.links.asv_signing` - MAVLink 2 signing (verify first, vehicle time, persisted state);
 * this module - the socket, the receive path, commands and the loop's life cycle; the parts take it as
@@ -30,13 +31,13 @@ import contextlib
 import dataclasses
 import logging
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
+from collections.abc import AsyncIterator, Callable, Iterator
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from groundstation.errors import CommandDenied, LinkError, LinkTimeout
-from groundstation.links import asv_params, asv_telemetry
+from groundstation.links import asv_commands, asv_params, asv_telemetry
 from groundstation.links.asv_endpoint import AddressBinding, Endpoint
 from groundstation.links.asv_config import LINK_TRANSITIONS, Address, AsvLinkConfig, LinkState, TransferState
 from groundstation.links.asv_params import GcsFailsafe
@@ -44,8 +45,7 @@ from groundstation.links.asv_port import Mailbox
 from groundstation.links.asv_signing import SigningStore, install_key, key_from_passphrase
 from groundstation.links.asv_telemetry import MissionProgress
 from groundstation.links.asv_transfer import RetransmitTimer, clear_mission, download_items, upload_verified
-from groundstation.links.asv_wire import (MODE_NAMES, ROVER_MODES, Message, check_mission, command_name, denied,
-                                          same_item, short_legs)
+from groundstation.links.asv_wire import MODE_NAMES, ROVER_MODES, Message, check_mission, same_item, short_legs
 from groundstation.model import NAN, GeoPoint, MavCmd, Mission, MissionItem, VehicleState
 from groundstation.protocol.mission import is_mission_type
 
@@ -54,8 +54,6 @@ __all__ = ["AsvLink", "AsvLinkConfig", "GcsFailsafe", "LinkState", "MissionProgr
 
 log = logging.getLogger(__name__)
 
-#: STATUSTEXT severities quoted when a command is refused (EMERGENCY ... WARNING: "Arm: ...", "PreArm: ...").
-_REASON_SEVERITY = mavlink.MAV_SEVERITY_WARNING
 _SIGNING_SAVE_S = 2.0
 
 
@@ -293,7 +291,7 @@ class AsvLink:
 
     def vehicle_says(self, within_s: float = 10.0) -> str:
         """The boat's latest warning (else latest STATUSTEXT) of the last ``within_s`` seconds ('' when none)."""
-        texts = self.recent_status(within_s, _REASON_SEVERITY) or self.recent_status(within_s)
+        texts = self.recent_status(within_s, asv_commands.REASON_SEVERITY) or self.recent_status(within_s)
         return texts[-1] if texts else ""
 
     def _on_servos(self, msg: Message) -> dict[str, Any]:
@@ -386,42 +384,8 @@ class AsvLink:
     # ---------------------------------------------------------------- commands
 
     async def command(self, command: int, *params: float) -> None:
-        """``COMMAND_LONG`` with retries until a ``COMMAND_ACK``; raise unless ACCEPTED."""
-        self._require_vehicle(f"send command {command}")
-        name = command_name(command)
-        values = (list(params) + [0.0] * 7)[:7]
-        async with self._command_lock:
-            with self._mailbox("COMMAND_ACK") as box:
-                for attempt in range(self.config.command_retries + 1):
-                    self._send(mavlink.MAVLink_command_long_message(*self._target(), command, attempt, *values))
-                    result = await self._await_ack(box, command)
-                    if result == mavlink.MAV_RESULT_ACCEPTED:
-                        return
-                    if result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED and attempt < self.config.command_retries:
-                        await asyncio.sleep(self.config.command_timeout_s)
-                        continue
-                    if result is not None:
-                        await asyncio.sleep(0.05)  # a STATUSTEXT with the reason may trail the ACK
-                        raise denied(self.vehicle_id, name, result, self._reasons())
-        raise LinkTimeout(f"{self.vehicle_id} did not answer {name} ({self.config.command_retries + 1} tries, "
-                          f"{self.config.command_timeout_s:g} s each): check the radio link"
-                          + (" and the signing key" if self._signing else ""), result="TIMEOUT")
-
-    def _reasons(self) -> list[str]:
-        """The refusal's reasons: the warnings of the last second, each once, in order."""
-        return list(dict.fromkeys(self.recent_status(1.0, _REASON_SEVERITY)))
-
-    async def _await_ack(self, box: Mailbox, command: int) -> int | None:
-        deadline = time.monotonic() + self.config.command_timeout_s
-        while (left := deadline - time.monotonic()) > 0:
-            ack = await box.get(left)
-            if ack is None or ack.command != command or not self._for_us(ack):
-                continue
-            if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
-                deadline = time.monotonic() + self.config.command_timeout_s
-                continue
-            return int(ack.result)
-        return None
+        """``COMMAND_LONG`` with retries until a ``COMMAND_ACK``; raise unless ACCEPTED (:mod:`asv_commands`)."""
+        await asv_commands.send_command(self, command, *params)
 
     async def set_mode(self, mode: str) -> None:
         """Rover mode by name (MANUAL, HOLD, AUTO, GUIDED, RTL ...) with DO_SET_MODE."""
@@ -433,22 +397,8 @@ class AsvLink:
         """Arm, retried ``boot_wait_s`` while the boat is starting ("Arm: Gyros not healthy" ...), or any refusal
         ``wait_s`` (default ``arm_wait_s``); then :class:`CommandDenied` quoting the boat's reasons."""
         wait = self.config.arm_wait_s if wait_s is None else wait_s
-        await self._while_starting(lambda: self.command(MavCmd.COMPONENT_ARM_DISARM, 1), wait,
-                                   booting_too=wait_s is None)
-
-    async def _while_starting(self, action: Callable[[], Awaitable[None]], wait_s: float, booting_too: bool) -> None:
-        start = time.monotonic()  # retry ``action`` while refused: any refusal for wait_s, boot-time ones boot_wait_s
-        while True:
-            try:
-                return await action()
-            except CommandDenied as exc:
-                elapsed = time.monotonic() - start
-                starting = booting_too and exc.result == "FAILED" and asv_telemetry.still_starting(self._reasons())
-                if not (elapsed < wait_s and exc.result in ("FAILED", "DENIED", "TEMPORARILY_REJECTED")
-                        or starting and elapsed < self.config.boot_wait_s):
-                    raise
-                log.info("%s not ready yet: %s", self.vehicle_id, exc)
-            await asyncio.sleep(1.0)
+        await asv_commands.while_starting(self, lambda: self.command(MavCmd.COMPONENT_ARM_DISARM, 1), wait,
+                                          booting_too=wait_s is None)
 
     async def disarm(self) -> None:
         await self.command(MavCmd.COMPONENT_ARM_DISARM, 0)
@@ -459,7 +409,7 @@ class AsvLink:
 
     async def start_mission(self) -> None:
         """AUTO, arm (waiting up to ``arm_wait_s`` for the EKF), MISSION_START: the boat starts at item 1."""
-        await self._while_starting(lambda: self.set_mode("AUTO"), 0.0, booting_too=True)   # refused while the EKF starts
+        await asv_commands.while_starting(self, lambda: self.set_mode("AUTO"), 0.0, booting_too=True)  # EKF starting
         if not self.snapshot.armed:
             await self.arm()
         await self.command(MavCmd.MISSION_START, 0, 0)   # progress counts from the boat's first ACTIVE on

@@ -115,9 +115,10 @@ class Upload:
             while True:
                 msg = await box.get(link._rto.rto_s)
                 if msg is None:
-                    deadline = self._on_silence(deadline)
-                    if deadline is None:
+                    still = self._on_silence(deadline)
+                    if still is None:
                         return None
+                    deadline = still
                     continue
                 if not link._for_us(msg):
                     continue
