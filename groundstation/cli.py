@@ -14,6 +14,7 @@ import sys
 import warnings
 from collections.abc import Sequence
 
+from groundstation import VERSION
 from groundstation.errors import GroundStationError
 
 COMMANDS = ("plan", "detect", "sim", "serve", "demo", "replay")
@@ -25,6 +26,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Ground station for oil-spill response with a UAV and an ASV.",
     )
     parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    parser.add_argument("--version", action="version", version=f"groundstation {VERSION}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
