@@ -29,7 +29,7 @@ def run_demo(mode: str, seed: int, drift_mps: float, speed: float) -> dict[str, 
     with tempfile.TemporaryDirectory(prefix="bench-drift-") as tmp:
         report = Path(tmp) / "report.json"
         proc = subprocess.run(
-            [sys.executable, "-m", "groundstation.service.demo", "--headless", "--port", "0", "--speed", str(speed),
+            [sys.executable, "-m", "groundstation.demo", "--headless", "--port", "0", "--speed", str(speed),
              "--seed", str(seed), "--drift-mps", str(drift_mps), "--drift-model", mode, "--report", str(report),
              "--data-dir", str(Path(tmp) / "data"), "--timeout", "400"],
             cwd=ROOT, capture_output=True, text=True, timeout=460)

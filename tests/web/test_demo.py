@@ -1,4 +1,4 @@
-"""The dashboard in the middle of the real demo: ``python -m groundstation.service.demo`` (the
+"""The dashboard in the middle of the real demo: ``python -m groundstation.demo`` (the
 service in auto mode, the mock UAV and ASV, the mock camera stream) in its own process.
 
 The page must show, with no console error and no request leaving 127.0.0.1: the slick, both
@@ -35,7 +35,7 @@ class DemoProcess:
         self.url = ""
         self.token = ""
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "groundstation.service.demo", "--no-browser", "--port", "0",
+            [sys.executable, "-m", "groundstation.demo", "--no-browser", "--port", "0",
              "--speed", "8", "--timeout", "900", "--data-dir", str(data_dir)],
             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
