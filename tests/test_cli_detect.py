@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import cv2
@@ -67,14 +68,16 @@ def test_bad_images_give_one_error_line_and_exit_2(tmp_path: Path, capsys: pytes
     assert rc == 2 and err.startswith("error:") and "bad.png" in err
 
 
-def test_nan_or_underwater_pose_is_reported_not_raised(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_nan_or_underwater_pose_is_refused_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     image, _ = _frame(tmp_path, CameraPose(0.0, 0.0, 120.0))
     with pytest.raises(SystemExit) as exc:
         main(["detect", str(image), "--pose", f"{LAT},{LON},nan,0,0,0", "--out", str(tmp_path / "o")])
-    assert exc.value.code == 2 and "six finite numbers" in capsys.readouterr().err
-    rc = main(["detect", str(image), "--pose", f"{LAT},{LON},-3,0,0,0", "--out", str(tmp_path / "o2")])
-    summary = json.loads((tmp_path / "o2" / "summary.json").read_text())
-    assert rc == 0 and any("altitude" in p for p in summary["problems"]) and summary["frames_georeferenced"] == 0
+    assert exc.value.code == 2 and "must be finite" in capsys.readouterr().err
+    for alt in ("-3", "0"):
+        rc = main(["detect", str(image), "--pose", f"{LAT},{LON},{alt},0,0,0", "--out", str(tmp_path / "o2")])
+        lines = capsys.readouterr().err.splitlines()
+        assert rc == 2 and len(lines) == 1 and lines[0].startswith("error: --pose altitude"), lines
+    assert not (tmp_path / "o2").exists()  # refused before anything is read or written
 
 
 def test_missing_source_and_black_frames(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -99,6 +102,37 @@ def test_pose_from_a_real_tlog_at_a_time_offset(tmp_path: Path) -> None:
     feature = json.loads((out / "slick.geojson").read_text())["features"][0]
     lon, lat = np.asarray(feature["geometry"]["coordinates"][0]).mean(axis=0)
     assert abs(lat - 49.2572) < 0.002 and abs(lon + 123.2426) < 0.003  # over the UBC field of the log
+
+
+def test_no_georeferenced_slick_says_why_the_log_is_on_the_ground(tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue #14: "1 with oil; 0 georeferenced" with no reason; the log's first minutes are on the ground."""
+    from support import shared_path
+
+    log = shared_path("data", "logs", "mission1_2018-09-17_16-44-06.tlog")
+    image, _ = _frame(tmp_path, CameraPose(0.0, 0.0, 120.0))
+    out = tmp_path / "ground"
+    assert main(["detect", str(image), "--telemetry", str(log), "--out", str(out)]) == 0
+    stdout = capsys.readouterr().out
+    why = [line for line in stdout.splitlines() if line.startswith("no georeferenced slick: ")]
+    assert len(why) == 1, stdout
+    assert "above home at the frames' times, below 5 m: on the ground" in why[0]
+    found = re.search(r"the log is above 5 m from (\d+) s to (\d+) s after its first sample: give --time-offset-s", why[0])
+    assert found and 0 < int(found.group(1)) <= 300 < int(found.group(2)), why[0]  # 300 s georeferences (above)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["frames_with_slicks"] == 1 and not summary["slicks"] and why[0].split(": ", 1)[1] in summary["problems"]
+
+
+def test_no_georeferenced_slick_says_the_frames_had_no_pose(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from support import shared_path
+
+    log = shared_path("data", "logs", "mission1_2018-09-17_16-44-06.tlog")
+    image, _ = _frame(tmp_path, CameraPose(0.0, 0.0, 120.0))
+    assert main(["detect", str(image), "--telemetry", str(log), "--time-offset-s", "99999", "--out",
+                 str(tmp_path / "late")]) == 0
+    stdout = capsys.readouterr().out
+    assert re.search(r"no georeferenced slick: no frame had a pose \(frame at t=0.00 s: no telemetry .*\); the log "
+                     r"covers \d+ s", stdout), stdout
 
 
 def test_a_truncated_video_is_processed_as_far_as_it_goes_and_reported(tmp_path: Path) -> None:

@@ -18,53 +18,54 @@ import math
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import cv2
-import numpy as np
-from shapely.geometry import mapping
-from shapely.geometry.polygon import orient
+from groundstation.commands.arguments import accept_negative_values, numbers, output_folder, write_error
+from groundstation.errors import GroundStationError, InputError, PerceptionError, PoseError, VideoError
 
-from groundstation.errors import GroundStationError, InputError, PerceptionError, PoseError
-from groundstation.geo import LocalFrame
-from groundstation.model import CameraModel, CameraPose, Spill
+if TYPE_CHECKING:  # numpy, OpenCV and the perception core are imported where used: `--help` stays cheap
+    import numpy as np
+
+    from groundstation.geo import LocalFrame
+    from groundstation.model import CameraModel, CameraPose, Spill
 
 log = logging.getLogger(__name__)
 
 THESIS_HFOV_DEG = math.degrees(2 * math.atan(644.0 / 568.238))
+#: Below this height above home the camera is taken to be on the ground (or just lifting off).
+MIN_AIRBORNE_M = 5.0
+#: How long the host name of a stream URL may take to resolve before the stream is tried anyway.
+RESOLVE_TIMEOUT_S = 5.0
 
 
 def _pose_arg(text: str) -> tuple[float, ...]:
-    try:
-        values = tuple(float(v) for v in text.split(","))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r} is not LAT,LON,ALT,ROLL,PITCH,YAW (degrees, metres)") from exc
-    if len(values) != 6 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"{text!r}: give six finite numbers LAT,LON,ALT,ROLL,PITCH,YAW")
+    values = numbers(text, 6, "six finite numbers LAT,LON,ALT,ROLL,PITCH,YAW (degrees, metres)",
+                     "-33.85,151.21,60,0,0,0")
     if not (abs(values[0]) < 90 and abs(values[1]) <= 180):
         raise argparse.ArgumentTypeError(f"{text!r}: latitude/longitude out of range")
     return values
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
+    p = accept_negative_values(subparsers.add_parser(
         "detect", help="detect oil slicks in images / video / a stream and georeference them",
-        description=__doc__.split("\n\n", 1)[1] if __doc__ else None)
+        description=__doc__.split("\n\n", 1)[1] if __doc__ else None))
     p.add_argument("source", help="image, video file, folder of images, or stream URL (udp://, rtsp://, http://)")
     where = p.add_mutually_exclusive_group()
     where.add_argument("--pose", type=_pose_arg, metavar="LAT,LON,ALT,ROLL,PITCH,YAW",
                        help="camera pose: degrees and metres, ALT above the sea, attitude as PX4 reports it "
                             "(NED, yaw clockwise from north)")
     where.add_argument("--telemetry", type=Path, metavar="LOG", help="a .tlog or .ulg log giving the pose per frame")
-    p.add_argument("--time-offset", type=float, default=0.0, metavar="S",
+    p.add_argument("--time-offset-s", "--time-offset", type=float, default=0.0, metavar="S",
                    help="log time of the video's t = 0, in seconds after the log's first sample")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder (created; checked before any frame is read)")
     p.add_argument("--modality", choices=("visible", "sar", "thermal", "oblique"), default="visible",
                    help="visible: nadir camera over open water; oblique: colour photo looking obliquely, "
                         "sky possible; sar; thermal (default: visible)")
     p.add_argument("--polarity", choices=("dark", "bright", "both"), default=None,
                    help="oil darker or brighter than the sea (default: the modality's)")
-    p.add_argument("--hfov", type=float, default=None, metavar="DEG",
+    p.add_argument("--hfov-deg", "--hfov", type=float, default=None, metavar="DEG",
                    help=f"horizontal field of view when the frame is not the thesis' 1288 x 964 camera "
                         f"(default: the thesis lens, {THESIS_HFOV_DEG:.1f} deg)")
     p.add_argument("--every", type=int, default=1, metavar="N", help="process every Nth frame")
@@ -75,12 +76,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def camera_for(width_px: int, height_px: int, hfov_deg: float | None = None) -> CameraModel:
     """The thesis camera for its own size; otherwise a centred pinhole of the given (or the thesis') FOV."""
+    from groundstation.model import CameraModel
+
     base = CameraModel()
     if hfov_deg is None and (width_px, height_px) == (base.width_px, base.height_px):
         return base
     fov = hfov_deg if hfov_deg is not None else THESIS_HFOV_DEG
     if not 1.0 < fov < 179.0:
-        raise InputError(f"--hfov {fov} is not a field of view in degrees (1..179)")
+        raise InputError(f"--hfov-deg {fov} is not a field of view in degrees (1..179)")
     f = (width_px / 2.0) / math.tan(math.radians(fov) / 2.0)
     return replace(base, width_px=width_px, height_px=height_px, fx_px=f, fy_px=f,
                    cx_px=width_px / 2.0, cy_px=height_px / 2.0)
@@ -94,9 +97,11 @@ class _Run:
     processed: int = 0
     georeferenced: int = 0
     with_slicks: int = 0
+    posed: int = 0
+    alt_range_m: tuple[float, float] = (math.inf, -math.inf)
     problems: list[str] = field(default_factory=list)
     counts: dict[str, int] = field(default_factory=dict)
-    best: tuple[float, int, np.ndarray | None, Any] = (-1.0, -1, None, None)
+    best: tuple[float, int, Any, Any] = (-1.0, -1, None, None)
     notes: list[str] = field(default_factory=list)
     detect_s: float = 0.0
 
@@ -120,7 +125,13 @@ def run(args: argparse.Namespace) -> int:
     if args.telemetry is not None:
         buffer = read_telemetry(args.telemetry)
         frame = buffer.frame
+    check_stream_host(args.source)
     source = open_source(args.source, fps=args.fps)
+    try:
+        output_folder(args.out)
+    except InputError:
+        source.close()
+        raise
     state = _Run()
     oil_map = fusion.empty_map(frame) if frame is not None else None
     single: list[Spill] = []
@@ -132,8 +143,8 @@ def run(args: argparse.Namespace) -> int:
             if (state.frames - 1) % args.every:
                 continue
             if camera is None:
-                camera = camera_for(image.shape[1], image.shape[0], args.hfov)
-            pose = _pose_at(t, fixed_pose, buffer, args.time_offset, state)
+                camera = camera_for(image.shape[1], image.shape[0], args.hfov_deg)
+            pose = _pose_at(t, fixed_pose, buffer, args.time_offset_s, state)
             result = _process(image, t, pose, camera, params, frame, state)
             if result is not None and oil_map is not None and pose is not None:
                 oil_map = fusion.fuse(oil_map, result, pose, camera, key=f"{source.name}:{state.frames - 1}",
@@ -149,13 +160,83 @@ def run(args: argparse.Namespace) -> int:
     if state.processed == 0:
         raise PerceptionError(f"no frame of {args.source} could be processed: {'; '.join(state.problems[:3])}")
     spill = _final_spill(single, oil_map)
-    return _write_outputs(args, state, spill, camera, params.modality, elapsed)
+    why = why_none_georeferenced(state, buffer, args) if spill is None or not spill.polygons else None
+    if why:
+        state.problems.append(why)
+    try:
+        status = _write_outputs(args, state, spill, camera, params.modality, elapsed)
+    except OSError as exc:
+        raise write_error(Path(exc.filename or args.out), exc) from exc
+    if why:
+        print(f"no georeferenced slick: {why}", flush=True)
+    return status
+
+
+def check_stream_host(spec: str) -> None:
+    """A stream URL whose host name does not resolve: say so in one line (not "nothing answered within 5 s")."""
+    import concurrent.futures
+    import socket
+    from urllib.parse import urlsplit
+
+    from groundstation.perception.video import STREAM_SCHEMES
+
+    if not spec.lower().startswith(STREAM_SCHEMES):
+        return
+    try:
+        host = urlsplit(spec).hostname
+    except ValueError as exc:
+        raise VideoError(f"{spec} is not a valid stream URL ({exc})") from exc
+    if not host or host == "@":
+        return
+    pool = concurrent.futures.ThreadPoolExecutor(1)
+    try:
+        pool.submit(socket.getaddrinfo, host, None).result(timeout=RESOLVE_TIMEOUT_S)
+    except socket.gaierror as exc:
+        raise VideoError(f"cannot open stream {spec}: the host name {host!r} did not resolve ({exc.strerror}); "
+                         "check the camera's name or give its IP address") from exc
+    except concurrent.futures.TimeoutError:
+        log.warning("resolving %s took over %.0f s; trying the stream anyway", host, RESOLVE_TIMEOUT_S)
+    finally:
+        pool.shutdown(wait=False)
+
+
+def why_none_georeferenced(state: _Run, buffer: Any, args: argparse.Namespace) -> str | None:
+    """Why frames with oil gave no georeferenced slick, when a pose source was given; None when nothing to say."""
+    if state.with_slicks == 0 or (args.pose is None and args.telemetry is None):
+        return None
+    if state.posed == 0:
+        first = state.problems[0] if state.problems else "no pose at any frame's time"
+        hint = ""
+        if buffer is not None:
+            start, end = buffer.span_s
+            hint = (f"; the log covers {end - start:.0f} s and video t = 0 is its first sample + --time-offset-s "
+                    f"({args.time_offset_s:g} s)")
+        return f"no frame had a pose ({first}){hint}"
+    low, high = state.alt_range_m
+    if high < MIN_AIRBORNE_M:
+        text = (f"the camera was {low:.1f} to {high:.1f} m above home at the frames' times, below "
+                f"{MIN_AIRBORNE_M:g} m: on the ground, its footprint too small to hold a slick")
+        if buffer is not None:
+            airborne = buffer.time_above_s(MIN_AIRBORNE_M)
+            text += (f"; the log is above {MIN_AIRBORNE_M:g} m from {airborne[0]:.0f} s to {airborne[1]:.0f} s after "
+                     f"its first sample: give --time-offset-s S, the log time of the video's start (now "
+                     f"{args.time_offset_s:g} s)" if airborne is not None else
+                     f"; the log never climbs above {MIN_AIRBORNE_M:g} m: is it this flight's log?")
+        return text
+    return (f"the oil found in {state.with_slicks} frame(s) fell above the horizon or under 0.5 m2 on the sea "
+            f"(camera {low:.1f} to {high:.1f} m above the sea): check --pose / the log's attitude and --hfov-deg")
 
 
 def _fixed_pose(pose_arg: tuple[float, ...] | None) -> tuple[LocalFrame | None, CameraPose | None]:
+    from groundstation.geo import LocalFrame
+    from groundstation.model import CameraPose
+
     if pose_arg is None:
         return None, None
     lat, lon, alt, roll, pitch, yaw = pose_arg
+    if alt <= 0:
+        raise InputError(f"--pose altitude {alt:g} m: the camera must be above the sea; give ALT > 0, metres above "
+                         "the sea (LAT,LON,ALT,ROLL,PITCH,YAW)")
     return LocalFrame(lat, lon), CameraPose(0.0, 0.0, alt, roll, pitch, yaw)
 
 
@@ -196,6 +277,8 @@ def _process(image: np.ndarray, t: float, pose: CameraPose | None, camera: Camer
         state.best = (area, state.frames - 1, image, det)
     if pose is None or frame is None:
         return None
+    state.posed += 1
+    state.alt_range_m = (min(state.alt_range_m[0], pose.alt_m), max(state.alt_range_m[1], pose.alt_m))
     try:
         spill = georeference(det, pose, camera, frame, source=f"frame {state.frames - 1}")
     except (PoseError, GroundStationError) as exc:
@@ -218,6 +301,9 @@ def _final_spill(single: list[Spill], oil_map: Any) -> Spill | None:
 
 def slick_geojson(spill: Spill) -> dict[str, Any]:
     """RFC 7946 FeatureCollection (WGS84, exterior rings counter-clockwise) of a Spill's polygons."""
+    from shapely.geometry import mapping
+    from shapely.geometry.polygon import orient
+
     features = []
     conf = spill.confidence if len(spill.confidence) == len(spill.polygons) else (None,) * len(spill.polygons)
     for i, (poly, c) in enumerate(zip(spill.polygons, conf)):
@@ -242,6 +328,9 @@ def _rounded(obj: Any) -> Any:
 
 def draw_overlay(image: np.ndarray, det: Any) -> np.ndarray:
     """The frame (as BGR 8-bit) with slicks (red; partial: orange) and rejected decoys (yellow, labelled)."""
+    import cv2
+    import numpy as np
+
     from groundstation.sim.render import to_bgr8
 
     if image.ndim == 3 and image.shape[2] == 4:
@@ -259,6 +348,9 @@ def draw_overlay(image: np.ndarray, det: Any) -> np.ndarray:
 
 
 def _poly_lines(img: np.ndarray, poly: Any, colour: tuple[int, int, int], thick: int) -> None:
+    import cv2
+    import numpy as np
+
     rings = [poly.exterior, *poly.interiors]
     pts = [np.round(np.asarray(r.coords)[:, :2]).astype(np.int32) for r in rings]
     cv2.polylines(img, pts, True, colour, thick, cv2.LINE_AA)
@@ -266,8 +358,9 @@ def _poly_lines(img: np.ndarray, poly: Any, colour: tuple[int, int, int], thick:
 
 def _write_outputs(args: argparse.Namespace, state: _Run, spill: Spill | None, camera: CameraModel | None,
                    modality: str, elapsed_s: float) -> int:
+    import cv2
+
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
     _, best_index, best_image, best_det = state.best
     if best_image is not None:
         cv2.imwrite(str(out / "overlay.png"), draw_overlay(best_image, best_det))

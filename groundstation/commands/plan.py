@@ -19,34 +19,23 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from groundstation.commands.arguments import number_pair
+from groundstation.commands.arguments import accept_negative_values, latlon, number_pair, output_folder, write_error
+from groundstation.commands.plan_report import (DEFAULT_STANDOFF_M, build_report, geopoint, jsonable,
+                                                launch_points, launch_warnings, moves_line, print_compare,
+                                                where_lines)
 from groundstation.errors import InputError
-from groundstation.geo import LocalFrame
-from groundstation.io.profiles import DEFAULT_PROFILES_PATH, read_profiles
-from groundstation.model import BorderParams, BorderPlan, CoverageParams, GeoPoint, Mission, Plan, Spill, VehicleProfile
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the heavy modules are imported where they are used: `groundstation --help` stays cheap
+    from groundstation.geo import LocalFrame
+    from groundstation.model import (BorderParams, BorderPlan, CoverageParams, GeoPoint, Mission, Plan, Spill,
+                                     VehicleProfile)
     from groundstation.planning.drift import Drift
 
-#: Default launch point: the support vessel, this far south of the slick's southern edge.
-DEFAULT_STANDOFF_M = 150.0
 #: PX4 keeps at most this many mission items; bigger missions go up sortie by sortie.
 PX4_MAX_ITEMS = 2000
 
 
 # ----------------------------------------------------------------------------- arguments
-
-
-def _latlon(text: str) -> tuple[float, float]:
-    try:
-        lat, lon = (float(v) for v in text.split(","))
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{text!r} is not LAT,LON in degrees (e.g. 41.1775,-8.7150)") from exc
-    if not (math.isfinite(lat) and math.isfinite(lon) and abs(lat) < 90 and abs(lon) <= 180):
-        raise argparse.ArgumentTypeError(f"{text!r} is out of range; give LAT,LON in degrees")
-    return lat, lon
 
 
 class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -68,18 +57,19 @@ DESCRIPTION = ("Plan the UAV spray coverage and the ASV border loop of a slick a
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``plan`` to the CLI."""
-    p = subparsers.add_parser(
+    p = accept_negative_values(subparsers.add_parser(
         "plan", help="plan UAV coverage + ASV border loop for a slick outline and write mission files",
-        description=DESCRIPTION, formatter_class=_DefaultsFormatter)
+        description=DESCRIPTION, formatter_class=_DefaultsFormatter))
     p.add_argument("spill", type=Path, metavar="SPILL",
                    help="slick outline: .geojson/.json, .kml, .kmz, .shp (with .prj), zipped shapefile, .gml")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder (created)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR",
+                   help="output folder (created; checked before planning)")
     _uav_arguments(p.add_argument_group("UAV coverage"))
     _asv_arguments(p.add_argument_group("ASV border following"))
     _drift_arguments(p.add_argument_group(
         "slick drift", "move the missions onto the slick as it will be when each vehicle gets there "
         "(docs/drift.md); plan.geojson and plan.png keep the slick and the plan as seen"))
-    p.add_argument("--vehicles", type=Path, default=DEFAULT_PROFILES_PATH, metavar="JSON",
+    p.add_argument("--vehicles", type=Path, default=None, metavar="JSON",
                    help="vehicle/camera profile file; the options above override it (default: missions/vehicles.json)")
     p.add_argument("--compare", action="store_true",
                    help="also run ASV methods I, II, III and offset and print the thesis' table 5.1")
@@ -98,14 +88,15 @@ def _uav_arguments(g: argparse._ArgumentGroup) -> None:
                         "Actuator Set 1'); servo = DO_SET_SERVO (183), refused: PX4 v1.16 refuses it")
     g.add_argument("--sprayer-channel", type=int, default=9, help="servo output for --sprayer-command servo "
                    "(not for PX4)")
-    g.add_argument("--application-rate-kg-ha", type=float, default=5.0, help="powder per hectare of oil")
+    g.add_argument("--application-rate-kg-per-ha", "--application-rate-kg-ha", type=float, default=5.0,
+                   help="powder per hectare of oil")
     g.add_argument("--coverage-target", type=float, default=1.0, metavar="FRACTION",
                    help="boustrophedon: let the legs stop short of the tips down to this covered fraction of the "
                         "oil, the sprayer kept on through the turns at the tips (e.g. 0.995; default 1: all of it)")
     g.add_argument("--payload-kg", type=float, default=None, help="powder per sortie (profile: 4.9, STORK I)")
     g.add_argument("--endurance-min", type=float, default=None, help="flight time per sortie (profile: 25)")
     g.add_argument("--uav-speed-mps", type=float, default=None, help="cruise speed (profile: 5)")
-    g.add_argument("--uav-home", type=_latlon, default=None, metavar="LAT,LON",
+    g.add_argument("--uav-home", type=latlon, default=None, metavar="LAT,LON",
                    help=f"UAV launch/refill point (default: {DEFAULT_STANDOFF_M:.0f} m south of the slick's "
                         "southern edge, on its centroid's meridian)")
     g.add_argument("--takeoff-alt-m", type=float, default=None,
@@ -122,7 +113,7 @@ def _asv_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--sprinkler-servo", type=int, default=None, metavar="CHANNEL",
                    help="aim the sprinkler with DO_SET_SERVO on this channel at every waypoint")
     g.add_argument("--asv-speed-mps", type=float, default=None, help="ASV cruise speed (profile: 2)")
-    g.add_argument("--asv-start", type=_latlon, default=None, metavar="LAT,LON",
+    g.add_argument("--asv-start", type=latlon, default=None, metavar="LAT,LON",
                    help="ASV start point (default: the UAV's default launch point, the support vessel)")
     g.add_argument("--no-asv", action="store_true", help="plan the UAV only")
 
@@ -161,7 +152,7 @@ def _positive(name: str, value: float | None) -> None:
 
 def check_arguments(args: argparse.Namespace) -> None:
     """One clear line for every impossible parameter."""
-    for name in ("spray_height_m", "nozzle_half_angle_deg", "swath_width_m", "application_rate_kg_ha",
+    for name in ("spray_height_m", "nozzle_half_angle_deg", "swath_width_m", "application_rate_kg_per_ha",
                  "payload_kg", "endurance_min", "uav_speed_mps", "border_offset_m", "asv_spacing_m",
                  "asv_speed_mps", "takeoff_alt_m"):
         _positive("--" + name.replace("_", "-"), getattr(args, name))
@@ -206,13 +197,10 @@ def _to_enu(frame: LocalFrame, latlon: tuple[float, float] | None, default: tupl
     return float(east), float(north)
 
 
-def _geopoint(frame: LocalFrame, enu: tuple[float, float]) -> GeoPoint:
-    lon, lat = frame.to_wgs84(enu[0], enu[1])
-    return GeoPoint(float(lat), float(lon), 0.0)
-
-
 def _vehicles(args: argparse.Namespace) -> tuple[VehicleProfile, VehicleProfile]:
-    profiles = read_profiles(args.vehicles)
+    from groundstation.io.profiles import DEFAULT_PROFILES_PATH, read_profiles
+
+    profiles = read_profiles(args.vehicles or DEFAULT_PROFILES_PATH)
     uav, asv = profiles.uav, profiles.asv
     uav = dataclasses.replace(
         uav, payload_kg=args.payload_kg or uav.payload_kg, cruise_speed_mps=args.uav_speed_mps or uav.cruise_speed_mps,
@@ -227,11 +215,12 @@ def _vehicles(args: argparse.Namespace) -> tuple[VehicleProfile, VehicleProfile]
 
 
 def _params(args: argparse.Namespace, asv: VehicleProfile) -> tuple[CoverageParams, BorderParams]:
+    from groundstation.model import BorderParams, CoverageParams
     from groundstation.planning.drift import drift_spacing_m
 
     coverage = CoverageParams(spray_height_m=args.spray_height_m, nozzle_half_angle_deg=args.nozzle_half_angle_deg,
                               swath_width_m=args.swath_width_m, method=args.uav_method,
-                              application_rate_kg_per_ha=args.application_rate_kg_ha,
+                              application_rate_kg_per_ha=args.application_rate_kg_per_ha,
                               coverage_target=args.coverage_target)
     # moved with the drift, the ASV's waypoints come closer: plan them far enough apart
     spacing = drift_spacing_m(asv.min_wp_spacing_m, _drift(args), asv)
@@ -309,6 +298,8 @@ def _moved(mission: Mission, plan: Plan, drift: Drift, elapsed: float, vehicle: 
 
 
 def _loop_time_s(border: BorderPlan, asv: VehicleProfile) -> float:
+    import numpy as np
+
     from groundstation.planning.metrics import mission_time_s
 
     xy = np.array([(w.east_m, w.north_m) for w in border.waypoints]).reshape(-1, 2)
@@ -316,85 +307,10 @@ def _loop_time_s(border: BorderPlan, asv: VehicleProfile) -> float:
     return mission_time_s(loop, asv.cruise_speed_mps, asv.accel_mps2)
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, (np.bool_,)):
-        return bool(value)
-    if isinstance(value, Path):
-        return str(value)
-    return value
-
-
-def build_report(plan: Plan, args: argparse.Namespace, uav: VehicleProfile, asv: VehicleProfile,
-                 files: dict[str, Any], messages: list[str], compare: list[dict] | None) -> dict[str, Any]:
-    """Everything report.json holds: inputs, parameters, per-vehicle metrics, files, warnings."""
-    from groundstation.io.spill import area_km2
-
-    spill = plan.spill
-    report = {
-        "spill": {"name": spill.name, "source": spill.source, "polygons": len(spill.polygons),
-                  "area_m2_enu": spill.area_m2, "area_m2_geodesic": area_km2(spill) * 1e6,
-                  "frame": {"lat0_deg": spill.frame.lat0, "lon0_deg": spill.frame.lon0}},
-        "parameters": {**{k: v for k, v in vars(args).items() if k != "func"}, **plan.params},
-        "vehicles": {"uav": dataclasses.asdict(uav), "asv": dataclasses.asdict(asv)},
-        "uav": [_uav_report(u) for u in plan.uav],
-        "asv": [_asv_report(a) for a in plan.asv],
-        "files": files,
-        "warnings": messages,
-    }
-    if compare is not None:
-        report["compare"] = compare
-    return _jsonable(report)
-
-
-def launch_points(spill: Spill, args: argparse.Namespace, uav_home: tuple[float, float],
-                  asv_start: tuple[float, float]) -> dict[str, Any]:
-    """The WGS84 points the plan used (given, or the default south of the slick), for report.json."""
-    default = f"{DEFAULT_STANDOFF_M:.0f} m south of the slick's southern edge (default)"
-    points = {}
-    for name, enu, given in (("uav_home", uav_home, args.uav_home), ("asv_start", asv_start, args.asv_start)):
-        where = _geopoint(spill.frame, enu)
-        points[name] = {"lat_deg": where.lat_deg, "lon_deg": where.lon_deg, "east_m": enu[0], "north_m": enu[1],
-                        "source": "given" if given is not None else default}
-    return points
-
-
-def _uav_report(coverage: Any) -> dict[str, Any]:
-    sorties = [{"sortie": k + 1, "waypoints": len(s.waypoints), "product_kg": s.product_kg,
-                "duration_s": s.duration_s, "length_m": s.length_m} for k, s in enumerate(coverage.sorties)]
-    return {"vehicle_id": coverage.vehicle_id, "method": coverage.method, "swath_width_m": coverage.swath_width_m,
-            "sweep_angle_deg": coverage.sweep_angle_deg, "waypoints": len(coverage.waypoints),
-            "metrics": coverage.metrics, "sorties": sorties,
-            "total_time_s": float(sum(s.duration_s for s in coverage.sorties))}
-
-
-def _asv_report(border: BorderPlan) -> dict[str, Any]:
-    return {"vehicle_id": border.vehicle_id, "method": border.method, "completed": border.completed,
-            "stalled": border.stalled, "entered_oil": border.entered_oil, "note": border.note,
-            "waypoints": len(border.waypoints), "path_length_m": border.path.length,
-            "mission_time_s": border.metrics.get("mission_time_s"),
-            "compute_time_s": border.compute_time_s, "metrics": border.metrics,
-            "aim_deg": [w.aim_deg for w in border.waypoints]}
-
-
 def _compare(spill: Spill, asv: VehicleProfile, border: BorderParams, start_enu: tuple[float, float]) -> list[dict]:
     from groundstation.planning.compare import compare_methods
 
     return list(compare_methods(spill, asv, border, start_enu))
-
-
-def _print_compare(rows: list[dict]) -> None:
-    from groundstation.planning.compare import format_compare_table
-
-    print("\nASV methods on this slick (the thesis' table 5.1):")
-    print(format_compare_table(rows))
 
 
 # ----------------------------------------------------------------------------- command
@@ -407,12 +323,16 @@ def make_plan(spill: Spill, args: argparse.Namespace) -> tuple[Plan, VehicleProf
 
     uav, asv = _vehicles(args)
     coverage, border = _params(args, asv)
-    launch = default_launch_enu(spill)
-    uav_home = _to_enu(spill.frame, args.uav_home, launch)
-    asv_start = _to_enu(spill.frame, args.asv_start, launch)
+    uav_home, asv_start = launch_enu(spill, args)
     asvs = [] if args.no_asv else [asv]
     plan = plan_operation(spill, [uav], asvs, coverage, border, [uav_home], [asv_start] if asvs else [])
     return _with_asv_times(plan, asv), uav, asv, uav_home, asv_start
+
+
+def launch_enu(spill: Spill, args: argparse.Namespace) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The UAV's launch point and the ASV's start in the slick's frame: given, or the default south of it."""
+    launch = default_launch_enu(spill)
+    return _to_enu(spill.frame, args.uav_home, launch), _to_enu(spill.frame, args.asv_start, launch)
 
 
 def _with_asv_times(plan: Plan, asv: VehicleProfile) -> Plan:
@@ -424,24 +344,49 @@ def _with_asv_times(plan: Plan, asv: VehicleProfile) -> Plan:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Read, plan, write, summarise."""
+    """Read, check the output folder, say where the slick is, plan, write, summarise."""
     check_arguments(args)
     spill, messages = _read_spill(args.spill)
+    out = output_folder(args.out)
+    uav_home, asv_start = launch_enu(spill, args)
+    points = launch_points(spill, {"uav_home": args.uav_home, "asv_start": args.asv_start},
+                           {"uav_home": uav_home, "asv_start": asv_start})
+    _say_where(spill, args, {k: v for k, v in points.items() if k == "uav_home" or not args.no_asv}, messages)
     plan, uav, asv, uav_home, asv_start = make_plan(spill, args)
+    try:
+        return _write_and_summarise(plan, args, out, uav, asv, uav_home, asv_start, points, messages)
+    except OSError as exc:
+        raise write_error(Path(exc.filename or out), exc) from exc
+
+
+def _say_where(spill: Spill, args: argparse.Namespace, points: dict[str, dict[str, Any]], messages: list[str]) -> None:
+    """The slick's centroid, area and the launch points, before planning; warnings for a launch point in the oil
+    or a slick far from every launch point."""
+    from groundstation.io.spill import area_km2
+
+    for line in where_lines(spill, spill.name or args.spill.name, area_km2(spill) * 1e6, points):
+        print(line, flush=True)
+    for message in launch_warnings(spill, points):
+        messages.append(message)
+        warnings.warn(message, stacklevel=2)
+
+
+def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: VehicleProfile, asv: VehicleProfile,
+                         uav_home: tuple[float, float], asv_start: tuple[float, float],
+                         points: dict[str, dict[str, Any]], messages: list[str]) -> int:
     from groundstation.io.geojson import write_geojson
     from groundstation.io.kml import write_kml
     from groundstation.plots import asv_summary, plan_figure, uav_summary
 
-    out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
+    spill = plan.spill
     _, border = _params(args, asv)
     drift = _drift(args)
     moves: list[dict[str, Any]] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        files = _write_uav_files(plan, out, _geopoint(spill.frame, uav_home), args, uav, drift, moves)
+        files = _write_uav_files(plan, out, geopoint(spill.frame, uav_home), args, uav, drift, moves)
         if plan.asv:
-            files.update(_write_asv_file(plan, out, _geopoint(spill.frame, asv_start), asv, border, args, drift,
+            files.update(_write_asv_file(plan, out, geopoint(spill.frame, asv_start), asv, border, args, drift,
                                          moves))
     for w in caught:
         messages.append(str(w.message))
@@ -451,21 +396,17 @@ def run(args: argparse.Namespace) -> int:
     files["figure"] = str(plan_figure(plan, out / "plan.png"))
     compare = _compare(spill, asv, border, asv_start) if args.compare else None
     report = build_report(plan, args, uav, asv, files, messages, compare)
-    report["launch_points"] = launch_points(spill, args, uav_home, asv_start)
-    report["drift"] = _jsonable({**drift.to_dict(), "outline_age_s": args.outline_age_min * 60.0,
-                                 "start_in_s": args.start_in_min * 60.0, "refill_s": args.refill_min * 60.0,
-                                 "asv_spacing_m": border.spacing_m, "missions": moves})
+    report["launch_points"] = jsonable(points)
+    report["drift"] = jsonable({**drift.to_dict(), "outline_age_s": args.outline_age_min * 60.0,
+                                "start_in_s": args.start_in_min * 60.0, "refill_s": args.refill_min * 60.0,
+                                "asv_spacing_m": border.spacing_m, "missions": moves})
     (out / "report.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
-    print(f"slick: {spill.name or args.spill.name}, {report['spill']['area_m2_geodesic'] / 1e4:.2f} ha, "
-          f"{len(spill.polygons)} polygon(s)")
     for line in [uav_summary(u) for u in plan.uav] + [asv_summary(a) for a in plan.asv]:
         print(line)
     print(f"wrote {out}/: uav.plan, sorties/ ({len(files['sorties'])} files), "
           f"{'asv.waypoints, ' if plan.asv else ''}plan.geojson, plan.kml, report.json, plan.png")
     if moves:
-        print(f"moved with the slick's drift ({drift.speed_mps:.2f} m/s toward {drift.bearing_deg:.0f} deg): "
-              + ", ".join(f"{m['file']} {m['shift_first_m']:.0f}-{m['shift_last_m']:.0f} m" for m in moves)
-              + "; plan.geojson / plan.png show the slick and plan as seen")
+        print(moves_line(moves, drift.speed_mps, drift.bearing_deg))
     if compare is not None:
-        _print_compare(compare)
+        print_compare(compare)
     return 0

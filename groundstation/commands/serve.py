@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import asyncio
 import os
 import sys
 from pathlib import Path
@@ -31,16 +30,26 @@ def run(args: argparse.Namespace) -> int:
     return run_fast(serve(config))
 
 
+def token_hint(config: Any, created: bool, token: str) -> str:
+    """Where the API token is: shown once when it is new; otherwise where to read it (never the token itself)."""
+    named = f"; the operators' own tokens are the configuration's [tokens] ({len(config.tokens)})" if config.tokens else ""
+    if created:
+        return f"New API token (stored 0600 in {config.token_path}; shown only this once):\n  {token}{named}"
+    if config.token:
+        return f"API token: the configured one (token = ... in the configuration file, or $GROUNDSTATION_TOKEN){named}"
+    return f"API token: in {config.token_path} (made on the first start); read it with: cat {config.token_path}{named}"
+
+
 async def serve(config: Any) -> int:
+    import asyncio
+
     from groundstation.service.app import build_services, create_app
     from groundstation.service.pipeline import attach_pipeline
     from groundstation.service.server import running
 
     services = build_services(config)
     attach_pipeline(services)
-    if services.token_created:
-        print(f"New API token (stored 0600 in {config.token_path}; shown only this once):\n  {services.token}",
-              file=sys.stderr)
+    print(token_hint(config, services.token_created, services.token), file=sys.stderr)
     if config.host not in ("127.0.0.1", "localhost", "::1"):
         print(f"warning: listening on {config.host}: other machines can reach the service", file=sys.stderr)
     async with running(create_app(services), config.host, config.port, log_level="info") as server:

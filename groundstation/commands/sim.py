@@ -8,20 +8,21 @@ Leixoes origin. The UAV's camera is an MJPEG stream on http://127.0.0.1:8081/str
 from __future__ import annotations
 
 import argparse
-import asyncio
-import contextlib
 import logging
 import math
 from dataclasses import replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from groundstation.commands.arguments import number_pair
+from groundstation.commands.arguments import accept_negative_values, latlon, number_pair
 from groundstation.errors import InputError
-from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
-from groundstation.model import STORK_I, GeoPoint
-from groundstation.sim.transport import DIALECT as mav
-from groundstation.sim.vehicles import (AsvFaults, CameraStream, LinkFaults, MissionFaults, MockASV, MockPX4,
-                                        Px4Config, Px4Faults, SimClock, Vector2, World, mock_pose_source)
+
+if TYPE_CHECKING:  # the simulator is imported when it runs: `groundstation --help` stays cheap
+    import contextlib
+
+    from groundstation.sim.vehicles import CameraStream, LinkFaults, MockASV, MockPX4, World
+
+#: Leixoes harbour, the thesis' field test (as groundstation.geo.LEIXOES_LAT / LEIXOES_LON).
+LEIXOES = (41.1790, -8.7150)
 
 log = logging.getLogger("groundstation.sim")
 
@@ -64,9 +65,9 @@ def _key(text: str) -> bytes:
 
 
 def register(subparsers: Any) -> None:
-    p = subparsers.add_parser("sim", help="run the mock UAV (PX4) and mock ASV on UDP",
-                              description=DESCRIPTION, epilog=EPILOG,
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = accept_negative_values(subparsers.add_parser(
+        "sim", help="run the mock UAV (PX4) and mock ASV on UDP", description=DESCRIPTION, epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter))
     _add_vehicle_args(p)
     _add_world_args(p)
     _add_fault_args(p)
@@ -85,8 +86,10 @@ def _add_vehicle_args(p: argparse.ArgumentParser) -> None:
                    help="the ASV's own port (default 127.0.0.1:14581)")
     g.add_argument("--no-uav", action="store_true", help="run the ASV only")
     g.add_argument("--no-asv", action="store_true", help="run the UAV only")
-    g.add_argument("--home", type=number_pair, default=(LEIXOES_LAT, LEIXOES_LON), metavar="LAT,LON",
-                   help="launch point of both vehicles (default Leixoes 41.1790,-8.7150)")
+    g.add_argument("--uav-home", "--home", type=latlon, default=LEIXOES, metavar="LAT,LON",
+                   help="the UAV's launch point, the world's origin (default Leixoes 41.1790,-8.7150)")
+    g.add_argument("--asv-start", type=latlon, default=None, metavar="LAT,LON",
+                   help="the ASV's start (default: --uav-home)")
     g.add_argument("--signing-key", type=_key, metavar="HEX",
                    help="MAVLink 2 signing key, 64 hex digits: sign everything, ignore unsigned packets")
     g.add_argument("--camera-port", type=int, default=8081, metavar="PORT",
@@ -100,19 +103,28 @@ def _add_world_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--speed", type=float, default=1.0, metavar="FACTOR",
                    help="simulated seconds per wall second (default 1; 20 flies 20x faster); the UAV's "
                         "heartbeat and telemetry rates are per simulated second, as PX4 SITL in lockstep")
-    g.add_argument("--wind", type=number_pair, default=(0.0, 0.0), metavar="MPS,TOWARDS_DEG",
-                   help="wind speed and the compass bearing it blows towards (default 0,0)")
-    g.add_argument("--current", type=number_pair, default=(0.0, 0.0), metavar="MPS,TOWARDS_DEG",
-                   help="sea current speed and bearing (default 0,0)")
+    wind = g.add_mutually_exclusive_group()
+    wind.add_argument("--wind-mps", type=number_pair, default=None, metavar="EAST,NORTH",
+                      help="wind at 10 m, toward, m/s (as plan --wind-mps; default 0,0)")
+    wind.add_argument("--wind", type=number_pair, default=None, metavar="MPS,TOWARDS_DEG",
+                      help="the same as speed and the compass bearing it blows towards (older form)")
+    current = g.add_mutually_exclusive_group()
+    current.add_argument("--current-mps", type=number_pair, default=None, metavar="EAST,NORTH",
+                         help="sea current, toward, m/s (as plan --current-mps; default 0,0)")
+    current.add_argument("--current", type=number_pair, default=None, metavar="MPS,TOWARDS_DEG",
+                         help="the same as speed and compass bearing (older form)")
     g.add_argument("--slick", metavar="FILE", help="a slick file (GeoJSON, KML, shapefile ...) that drifts "
                    "with the current and 3%% of the wind; the camera sees it")
-    g.add_argument("--duration", type=float, metavar="S", help="stop after S wall seconds (default: Ctrl-C)")
+    g.add_argument("--duration-s", "--duration", type=float, metavar="S",
+                   help="stop after S wall seconds (default: Ctrl-C)")
 
 
 def _add_fault_args(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("faults (both vehicles)")
-    g.add_argument("--loss", type=float, default=0.0, metavar="PCT", help="packet loss each way, percent")
-    g.add_argument("--latency", type=float, default=0.0, metavar="S", help="extra latency each way, seconds")
+    g.add_argument("--loss-pct", "--loss", type=float, default=0.0, metavar="PCT",
+                   help="packet loss each way, percent")
+    g.add_argument("--latency-s", "--latency", type=float, default=0.0, metavar="S",
+                   help="extra latency each way, seconds")
     g.add_argument("--drop-link", type=number_pair, metavar="AFTER_S,FOR_S",
                    help="cut the link AFTER_S seconds after start for FOR_S seconds")
     g.add_argument("--reject-mission", choices=("NO_SPACE", "DENIED"), help="refuse every mission upload")
@@ -122,18 +134,31 @@ def _add_fault_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--ignore-command", type=int, action="append", default=[], metavar="MAV_CMD",
                    help="never answer this MAV_CMD number (repeatable), e.g. 400 = arm")
     g.add_argument("--gps-lost", action="store_true", help="no GPS fix: no arming, landing / hold failsafe")
-    g.add_argument("--battery", type=float, metavar="PCT", help="start with this battery level (low -> RTL)")
+    g.add_argument("--battery-pct", "--battery", type=float, metavar="PCT",
+                   help="start with this battery level (low -> RTL)")
 
 
 # ----------------------------------------------------------------------------- building
 
 
+def _vector(cartesian: tuple[float, float] | None, polar: tuple[float, float] | None) -> Any:
+    """EAST,NORTH (m/s) or the older MPS,TOWARDS_DEG, as a world vector (zero when neither)."""
+    from groundstation.sim.vehicles import Vector2
+
+    if cartesian is not None:
+        return Vector2(*cartesian)
+    return Vector2.from_bearing(*polar) if polar is not None else Vector2()
+
+
 def build_world(args: argparse.Namespace) -> World:
+    from groundstation.geo import LocalFrame
+    from groundstation.sim.vehicles import SimClock, World
+
     if not (math.isfinite(args.speed) and args.speed > 0):
         raise InputError(f"--speed {args.speed}: give a factor > 0 (1 = real time)")
-    frame = LocalFrame(*args.home)
-    world = World(frame=frame, clock=SimClock(args.speed), wind=Vector2.from_bearing(*args.wind),
-                  current=Vector2.from_bearing(*args.current))
+    frame = LocalFrame(*args.uav_home)
+    world = World(frame=frame, clock=SimClock(args.speed), wind=_vector(args.wind_mps, args.wind),
+                  current=_vector(args.current_mps, args.current))
     if args.slick:
         from groundstation.io.spill import read_spill
 
@@ -142,33 +167,46 @@ def build_world(args: argparse.Namespace) -> World:
 
 
 def _link_faults(args: argparse.Namespace) -> LinkFaults:
-    if not 0.0 <= args.loss <= 100.0:
-        raise InputError(f"--loss {args.loss}: give a percentage 0-100")
-    return LinkFaults(loss_out_pct=args.loss, loss_in_pct=args.loss, latency_s=max(args.latency, 0.0))
+    from groundstation.sim.vehicles import LinkFaults
+
+    if not 0.0 <= args.loss_pct <= 100.0:
+        raise InputError(f"--loss-pct {args.loss_pct}: give a percentage 0-100")
+    return LinkFaults(loss_out_pct=args.loss_pct, loss_in_pct=args.loss_pct, latency_s=max(args.latency_s, 0.0))
 
 
 def build_uav(args: argparse.Namespace, world: World) -> MockPX4:
+    from groundstation.model import STORK_I, GeoPoint
+    from groundstation.sim.transport import DIALECT as mav
+    from groundstation.sim.vehicles import MissionFaults, MockPX4, Px4Config, Px4Faults
+
     faults = Px4Faults(link=_link_faults(args), gps_lost=args.gps_lost, ignore_commands=set(args.ignore_command),
                        mission=MissionFaults(reject_result=_mission_result(args.reject_mission),
                                              drop_link_after_items=args.drop_link_after_items))
     if args.deny_arm:
         faults.command_results[mav.MAV_CMD_COMPONENT_ARM_DISARM] = mav.MAV_RESULT_DENIED
-    config = Px4Config(target=args.uav_target, bind=args.uav_bind, home=GeoPoint(*args.home),
-                       profile=replace(STORK_I, home=GeoPoint(*args.home)), signing_key=args.signing_key,
-                       battery_pct=100.0 if args.battery is None else args.battery)
+    config = Px4Config(target=args.uav_target, bind=args.uav_bind, home=GeoPoint(*args.uav_home),
+                       profile=replace(STORK_I, home=GeoPoint(*args.uav_home)), signing_key=args.signing_key,
+                       battery_pct=100.0 if args.battery_pct is None else args.battery_pct)
     return MockPX4(world, config, faults)
 
 
 def _mission_result(name: str | None) -> int | None:
+    from groundstation.sim.transport import DIALECT as mav
+
     return None if name is None else int(getattr(mav, f"MAV_MISSION_{name}"))
 
 
 def build_asv(args: argparse.Namespace, world: World) -> MockASV:
-    faults = AsvFaults(mission_reject=args.reject_mission, gps_lost=args.gps_lost, battery_pct=args.battery,
+    from groundstation.model import GeoPoint
+    from groundstation.sim.transport import DIALECT as mav
+    from groundstation.sim.vehicles import AsvFaults, MockASV
+
+    faults = AsvFaults(mission_reject=args.reject_mission, gps_lost=args.gps_lost, battery_pct=args.battery_pct,
                        ignore_commands=set(args.ignore_command))
     if args.deny_arm:
         faults.deny_commands[mav.MAV_CMD_COMPONENT_ARM_DISARM] = "DENIED"
-    return MockASV(target=args.asv_target, bind=args.asv_bind, home=GeoPoint(*args.home), faults=faults,
+    return MockASV(target=args.asv_target, bind=args.asv_bind, home=GeoPoint(*(args.asv_start or args.uav_home)),
+                   faults=faults,
                    link_faults=_link_faults(args), signing_key=args.signing_key, world=world)
 
 
@@ -179,6 +217,8 @@ def run(args: argparse.Namespace) -> int:
     if args.no_uav and args.no_asv:
         raise InputError("--no-uav and --no-asv together leave nothing to run; drop one")
     try:
+        import asyncio
+
         asyncio.run(_main(args))
     except OSError as exc:
         raise InputError(f"cannot open a port: {exc}; another simulator or PX4 SITL may be running - stop it "
@@ -187,6 +227,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 async def _main(args: argparse.Namespace) -> None:
+    import contextlib
+
+    from groundstation.sim.vehicles import CameraStream, mock_pose_source
+
     world = build_world(args)
     async with contextlib.AsyncExitStack() as stack:
         uav = None if args.no_uav else await stack.enter_async_context(build_uav(args, world))
@@ -217,14 +261,16 @@ def _announce(args: argparse.Namespace, uav: MockPX4 | None, asv: MockASV | None
               f"{host}:{port}", flush=True)
     if camera is not None:
         print(f"UAV camera  {camera.url}", flush=True)
-    print(f"home {args.home[0]:.5f},{args.home[1]:.5f}  speed x{args.speed:g}  (Ctrl-C to stop)", flush=True)
+    print(f"home {args.uav_home[0]:.5f},{args.uav_home[1]:.5f}  speed x{args.speed:g}  (Ctrl-C to stop)", flush=True)
 
 
 async def _supervise(args: argparse.Namespace, uav: MockPX4 | None, asv: MockASV | None) -> None:
+    import asyncio
+
     loop = asyncio.get_running_loop()
     started = loop.time()
     dropped = False
-    while args.duration is None or loop.time() - started < args.duration:
+    while args.duration_s is None or loop.time() - started < args.duration_s:
         if args.drop_link and not dropped and loop.time() - started >= args.drop_link[0]:
             for vehicle in (uav, asv):
                 if vehicle is not None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import io
 import json
+import struct
 import warnings
 import zipfile
 from collections.abc import Iterable, Iterator
@@ -313,11 +314,28 @@ def _polygon(shell: np.ndarray, holes: list[np.ndarray], label: str) -> Polygon:
 # ----------------------------------------------------------------------------- shapefile
 
 
+#: Every ESRI shapefile starts with this file code (big-endian int 9994) and a 100-byte header.
+SHP_FILE_CODE = b"\x00\x00\x27\x0a"
+SHP_HEADER_BYTES = 100
+
+
+def check_shp_header(head: bytes, label: str) -> None:
+    """Refuse, in one line, a ``.shp`` that is not a shapefile (a text file renamed, a truncated download)."""
+    if len(head) < SHP_HEADER_BYTES or not head.startswith(SHP_FILE_CODE):
+        raise SpillFormatError(f"{label} is not an ESRI shapefile (it lacks the 100-byte header with file code 9994: "
+                               f"{len(head)} bytes, starting {head[:8]!r}); export the slick again as a shapefile, "
+                               "or as GeoJSON / KML")
+
+
 def _read_shapefile_path(path: Path) -> list[Polygon]:
     prj = path.with_suffix(".prj")
+    with path.open("rb") as f:
+        check_shp_header(f.read(SHP_HEADER_BYTES), str(path))
     try:
         with shapefile.Reader(str(path)) as reader:
             return _shapefile_polygons(reader, prj.read_text(errors="replace") if prj.exists() else None, path.name)
+    except struct.error as exc:
+        raise SpillFormatError(f"{path}: truncated or corrupt shapefile ({exc}); export the slick again") from exc
     except shapefile.ShapefileException as exc:
         raise SpillFormatError(f"{path}: unreadable shapefile ({exc}); keep its .shx and .dbf beside the .shp") from exc
 
@@ -331,8 +349,12 @@ def _read_zipped_shapefile(archive: zipfile.ZipFile, shp_name: str, names: list[
 
     prj = part(".prj")
     try:
-        with shapefile.Reader(shp=part(".shp"), shx=part(".shx"), dbf=part(".dbf")) as reader:
+        shp = part(".shp")
+        check_shp_header(shp.getvalue()[:SHP_HEADER_BYTES] if shp else b"", f"{filename}: {shp_name}")
+        with shapefile.Reader(shp=shp, shx=part(".shx"), dbf=part(".dbf")) as reader:
             return _shapefile_polygons(reader, prj.read().decode(errors="replace") if prj else None, filename)
+    except struct.error as exc:
+        raise SpillFormatError(f"{filename}: truncated or corrupt shapefile ({exc}); export the slick again") from exc
     except shapefile.ShapefileException as exc:
         raise SpillFormatError(f"{filename}: unreadable shapefile ({exc}); zip the .shp with its .shx and .dbf") from exc
 

@@ -84,6 +84,14 @@ class PoseBuffer:
             self._cache = (t, xyz, slerp)
         return self._cache
 
+    def time_above_s(self, alt_m: float) -> tuple[float, float] | None:
+        """First and last time the camera is above ``alt_m``, in seconds after the first sample (None: never)."""
+        if not self._t:
+            return None
+        t, xyz, _ = self._arrays()
+        above = np.flatnonzero(xyz[:, 2] > alt_m)
+        return (float(t[above[0]] - t[0]), float(t[above[-1]] - t[0])) if above.size else None
+
     def at(self, t_s: float) -> CameraPose:
         """The pose at ``t_s``, interpolated; PoseError when the buffer cannot vouch for that time."""
         if not self._t:
