@@ -14,19 +14,45 @@ from __future__ import annotations
 import asyncio
 import math
 import time
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import Any, Protocol
 
 from groundstation.errors import GroundStationError, InputError, LinkError, LinkTimeout, StateError
 from groundstation.geo import LocalFrame
 from groundstation.model import GeoPoint, Mission, MavCmd
 from groundstation.planning.drift import Compensation, Drift, compensate_mission
 from groundstation.service.codec import mission_from_json, mission_to_json
-from groundstation.service.progress import MISSION_MODES, MissionRun, on_the_ground
+from groundstation.service.config import ServiceConfig
+from groundstation.service.events import EventBus
+from groundstation.service.handle import VehicleHandle, same_route
+from groundstation.service.progress import MISSION_MODES, MissionRun, on_the_ground, unfit_to_go
 from groundstation.service.safety import check_mission
 from groundstation.service.states import MissionStatus, PlanStatus, mission_move, plan_move
+from groundstation.service.store import Store
 
-if TYPE_CHECKING:
-    from groundstation.service.fleet import Fleet, VehicleHandle
+
+class FleetOps(Protocol):
+    """What the commands need of :class:`~groundstation.service.fleet.Fleet` (which owns them): the seam keeps
+    the arrow one way, fleet -> commands."""
+
+    store: Store
+    config: ServiceConfig
+    bus: EventBus
+    clock: Callable[[], float]
+
+    def get(self, vehicle_id: str) -> VehicleHandle: ...
+
+    def event(self, kind: str, message: str, vehicle_id: str | None = None, who: str | None = None,
+              data: dict[str, Any] | None = None) -> dict[str, Any]: ...
+
+    def mission_status(self, mission_id: int | None, status: MissionStatus, why: str = "") -> None: ...
+
+    def moved_with_drift(self, handle: VehicleHandle, mission: Mission,
+                         report: dict[str, Any]) -> tuple[Mission, Compensation | None]: ...
+
+    def warn_paused_drift(self, handle: VehicleHandle) -> None: ...
+
+    def check_not_stale(self, handle: VehicleHandle) -> None: ...
 
 COMMANDS = ("upload", "start", "pause", "resume", "rtl", "abort")
 #: Missions a vehicle is busy with: an upload over one of these needs ``replace``.
@@ -38,9 +64,20 @@ _SHOWS = {"pause": {"HOLD", "LOITER"}, "resume": set(MISSION_MODES), "start": se
 _COMMANDED = {"pause": "HOLD", "rtl": "RETURN_TO_LAUNCH", "abort": "RETURN_TO_LAUNCH"}
 #: How long (s) the telemetry is watched after a command timed out, for whether it took effect.
 TRUTH_WAIT_S = 5.0
+#: ... and at most this long while no telemetry at all arrives (the verdict needs a state heard after the command).
+TRUTH_WAIT_MAX_S = 15.0
 
 
-def telemetry_summary(handle: "VehicleHandle") -> str:
+def shows_effect(command: str, state: Any, count: int | None = None) -> bool:
+    """Whether the vehicle's state shows ``command`` in effect (``count``: start, the mission's item count)."""
+    if state.mode not in _SHOWS.get(command, set()):
+        return False
+    if command in ("abort", "rtl"):
+        return True
+    return bool(state.armed) and (count is None or state.mission_count in (0, count))
+
+
+def telemetry_summary(handle: VehicleHandle) -> str:
     s = handle.state
     if s is None:
         return "no telemetry yet"
@@ -51,7 +88,7 @@ def telemetry_summary(handle: "VehicleHandle") -> str:
 class Commander:
     """The commands of :class:`~groundstation.service.fleet.Fleet` (``fleet.command`` / ``fleet.fly``)."""
 
-    def __init__(self, fleet: "Fleet") -> None:
+    def __init__(self, fleet: FleetOps) -> None:
         self.fleet = fleet
         self.store = fleet.store
 
@@ -74,7 +111,7 @@ class Commander:
         return result
 
     # ------------------------------------------------------------------ the truth after a timeout
-    async def _after_timeout(self, handle: "VehicleHandle", command: str, exc: BaseException) -> str:
+    async def _after_timeout(self, handle: VehicleHandle, command: str, exc: BaseException) -> str:
         """The vehicle did not answer in time: did the command take effect? Its telemetry (or, for an upload,
         the mission read back) says; answer with that, or raise LinkTimeout saying what it shows."""
         pending = handle.pending
@@ -86,21 +123,28 @@ class Commander:
                                       f"it took effect ({shows})", vehicle_id=handle.vehicle_id)
             return took
         handle.run = handle.run if command != "start" else None
-        message = (f"{handle.vehicle_id} did not answer {command} in time ({exc or 'timeout'}); its telemetry shows "
-                   f"{shows}: the command did not take effect as far as it shows. Check the link, then retry")
+        if handle.last_seen and time.monotonic() - handle.last_seen > TRUTH_WAIT_S:
+            verdict = "no telemetry came since, so whether it took effect is unknown; the last state heard was"
+        else:
+            verdict = "its telemetry since shows it did not take effect:"
+        message = (f"{handle.vehicle_id} did not answer {command} in time ({exc or 'timeout'}); {verdict} {shows}. "
+                   "Check the link, then retry (the mission's stored status follows what the vehicle shows)")
         self.fleet.event("alert", message, vehicle_id=handle.vehicle_id)
         raise LinkTimeout(message, result="TIMEOUT") from exc
 
-    async def _took_effect(self, handle: "VehicleHandle", command: str, pending: Any) -> str | None:
+    async def _took_effect(self, handle: VehicleHandle, command: str, pending: Any) -> str | None:
         if command == "upload":
             return await self._upload_took_effect(handle, pending)
-        want = _SHOWS.get(command, set())
-        deadline = time.monotonic() + TRUTH_WAIT_S
+        count = self.store.missions.get(pending)["count"] if command == "start" and pending is not None else None
+        asked = time.monotonic()
+        deadline = asked + TRUTH_WAIT_S
         while True:
             s = handle.state
-            if s is not None and s.mode in want and (s.armed or command in ("abort", "rtl")):
+            if s is not None and shows_effect(command, s, count):
                 break
-            if time.monotonic() >= deadline:
+            # "did not take effect" only from telemetry heard since the command; none: wait longer for some
+            heard = handle.last_seen >= asked
+            if time.monotonic() >= (deadline if heard else asked + TRUTH_WAIT_MAX_S):
                 return None
             await asyncio.sleep(0.2)
         if command == "start" and pending is not None:
@@ -109,12 +153,10 @@ class Commander:
         self._after(handle, command)
         return f"{command} in effect (confirmed from its telemetry: {telemetry_summary(handle)})"
 
-    async def _upload_took_effect(self, handle: "VehicleHandle", pending: Any) -> str | None:
+    async def _upload_took_effect(self, handle: VehicleHandle, pending: Any) -> str | None:
         if pending is None:
             return None
         row, mission, who, note, busy = pending
-        from groundstation.service.fleet import same_route
-
         try:
             held = await asyncio.wait_for(handle.link.download_mission(), self.fleet.config.link_timeout_s)
         except (LinkError, asyncio.TimeoutError, OSError):
@@ -128,7 +170,7 @@ class Commander:
                               busy)
 
     # ------------------------------------------------------------------ commands
-    async def _run(self, handle: "VehicleHandle", command: str, plan_id: int | None, who: str, replace: bool) -> str:
+    async def _run(self, handle: VehicleHandle, command: str, plan_id: int | None, who: str, replace: bool) -> str:
         if command == "upload":
             return await self._upload(handle, plan_id, who, replace)
         if command == "start":
@@ -147,7 +189,7 @@ class Commander:
             await link.abort()
         return self._after(handle, command)
 
-    def _after(self, handle: "VehicleHandle", command: str) -> str:
+    def _after(self, handle: VehicleHandle, command: str) -> str:
         """The stored state once ``command`` took effect on the vehicle."""
         if handle.run is not None:
             handle.run.commanded_mode = _COMMANDED.get(command)
@@ -166,26 +208,39 @@ class Commander:
         handle.run = None
         return "aborted"
 
-    def _check_can_hold(self, handle: "VehicleHandle", command: str) -> None:
+    def _check_can_hold(self, handle: VehicleHandle, command: str) -> None:
         """pause / resume steer a mission in flight: refused (with why) for a UAV on the ground, or for a
         mission that cannot take the command in its state (checked before the vehicle is asked)."""
         just_started = handle.run is not None and not handle.run.armed_seen   # its telemetry lags the arming
-        if handle.config.kind == "uav" and on_the_ground(handle.state) and not just_started:
-            row = self.store.missions.get(handle.mission_id) if handle.mission_id is not None else None
-            what = f"mission {row['id']} is {row['status']}" if row else "it has no mission from us"
-            raise StateError(f"{handle.vehicle_id} is disarmed on the ground ({what}); {command} cannot fly it. "
-                             "Upload the mission again and start it, or abort it")
+        row = self.store.missions.get(handle.mission_id) if handle.mission_id is not None else None
+        what = f"mission {row['id']} is {row['status']}" if row else "it has no mission from us"
+        if on_the_ground(handle.state) and not just_started:
+            if handle.config.kind == "uav":
+                raise StateError(f"{handle.vehicle_id} is disarmed on the ground ({what}); {command} cannot fly it. "
+                                 "Upload the mission again and start it, or abort it")
+            if command == "resume":
+                raise StateError(f"{handle.vehicle_id} is disarmed ({what}); resume would not drive it. Start the "
+                                 "mission again (start arms it), or abort it")
+        if command == "resume" and handle.run is not None and handle.run.fence_breached:
+            raise StateError(f"{handle.vehicle_id}: resume refused ({what}): it breached its geofence and took its "
+                             "fence action; the mission would take it out again. Plan inside the fence, or abort")
+        unfit = unfit_to_go(handle.state, resuming=True) if command == "resume" else None
+        if unfit is not None:
+            raise StateError(f"{handle.vehicle_id}: resume refused ({what}): {unfit}")
         if handle.mission_id is not None:
             status = self.store.missions.get(handle.mission_id)["status"]
             mission_move(status, MissionStatus.PAUSED if command == "pause" else MissionStatus.RUNNING)
 
-    async def _start(self, handle: "VehicleHandle") -> str:
+    async def _start(self, handle: VehicleHandle) -> str:
         if handle.mission_id is None:
             raise InputError(f"{handle.vehicle_id} has no mission from us; upload a plan first")
         mission_id = handle.mission_id
         row = self.store.missions.get(mission_id)
         mission_move(row["status"], MissionStatus.RUNNING)          # refuse before the vehicle acts
         self.fleet.check_not_stale(handle)
+        unfit = unfit_to_go(handle.state, resuming=False)
+        if unfit is not None:
+            raise StateError(f"{handle.vehicle_id}: start refused (mission {mission_id} is {row['status']}): {unfit}")
         handle.run = MissionRun(mission_id, int(row["count"]), handle.config.kind)
         handle.pending = mission_id
         await handle.link.arm()
@@ -194,7 +249,7 @@ class Commander:
         self._set_status(mission_id, MissionStatus.RUNNING)
         return f"mission {mission_id} started"
 
-    async def _upload(self, handle: "VehicleHandle", plan_id: int | None, who: str, replace: bool) -> str:
+    async def _upload(self, handle: VehicleHandle, plan_id: int | None, who: str, replace: bool) -> str:
         if plan_id is None:
             raise InputError("upload needs a plan_id: which plan's mission should go to the vehicle?")
         plan = self.store.plans.get(plan_id)
@@ -230,7 +285,7 @@ class Commander:
             self._moved_event(handle, row["id"], moved)
         return result
 
-    def _uploaded(self, handle: "VehicleHandle", row: dict[str, Any], mission: Mission, who: str, note: str,
+    def _uploaded(self, handle: VehicleHandle, row: dict[str, Any], mission: Mission, who: str, note: str,
                   busy: dict[str, Any] | None) -> str:
         """The vehicle holds ``mission`` (verified): the mission it replaces is closed, this one is uploaded."""
         self.store.missions.record_upload(row["id"], handle.vehicle_id, who, True, note)
@@ -247,20 +302,20 @@ class Commander:
         self.fleet.bus.publish("mission", {"mission_id": row["id"], "status": MissionStatus.UPLOADED.value})
         return f"mission {row['id']} ({len(mission)} items) uploaded and verified"
 
-    def _moved_event(self, handle: "VehicleHandle", mission_id: int, moved: Compensation) -> None:
+    def _moved_event(self, handle: VehicleHandle, mission_id: int, moved: Compensation) -> None:
         handle.moved_at, handle.moved_speed_mps = self.fleet.clock(), moved.drift.speed_mps
         self.fleet.event("drift", f"{handle.vehicle_id}: mission {mission_id} {moved.summary()}",
                          vehicle_id=handle.vehicle_id,
                          data={"mission_id": mission_id, "drift": moved.drift.to_dict(), "elapsed_s": moved.elapsed_s,
                                "shift_first_m": moved.shift_m[0], "shift_last_m": moved.shift_m[-1]})
 
-    def _busy_row(self, handle: "VehicleHandle") -> dict[str, Any] | None:
+    def _busy_row(self, handle: VehicleHandle) -> dict[str, Any] | None:
         if handle.mission_id is None:
             return None
         row = self.store.missions.get(handle.mission_id)
         return row if row["status"] in BUSY else None
 
-    def close_superseded(self, handle: "VehicleHandle", row: dict[str, Any], why: str) -> None:
+    def close_superseded(self, handle: VehicleHandle, row: dict[str, Any], why: str) -> None:
         self._set_status(row["id"], MissionStatus.SUPERSEDED)
         handle.run = None
         self.fleet.event("mission", f"{handle.vehicle_id}: mission {row['id']} superseded: {why}",
@@ -293,7 +348,7 @@ class Commander:
         self.fleet.event("command", f"{vehicle_id}: {purpose} mission started", vehicle_id=vehicle_id, who=who)
 
 
-def _one_sortie(handle: "VehicleHandle", mission: Mission) -> None:
+def _one_sortie(handle: VehicleHandle, mission: Mission) -> None:
     """PX4 ends a mission at its first RTL: a UAV mission with several would fly only the first sortie."""
     rtls = sum(1 for item in mission.items if item.command == MavCmd.NAV_RETURN_TO_LAUNCH)
     if handle.config.kind == "uav" and rtls > 1:
@@ -301,7 +356,7 @@ def _one_sortie(handle: "VehicleHandle", mission: Mission) -> None:
                          "up to the first RTL; upload one sortie at a time (plan it again)")
 
 
-def moved_mission(handle: "VehicleHandle", mission: Mission, report: dict[str, Any], now: float
+def moved_mission(handle: VehicleHandle, mission: Mission, report: dict[str, Any], now: float
                   ) -> tuple[Mission, Compensation | None]:
     """The plan's mission moved onto the slick as it will be when the vehicle gets there (drift in the
     plan's report; none = as planned). ETAs count from where the vehicle is now."""

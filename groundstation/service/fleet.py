@@ -1,4 +1,5 @@
-"""The vehicles: one :class:`VehicleHandle` per configured vehicle, its link supervised by a task.
+"""The vehicles: one :class:`~groundstation.service.handle.VehicleHandle` per configured vehicle, its link
+supervised by a task.
 
 The supervisor connects, re-syncs with what the vehicle holds (its mission and progress),
 streams telemetry into the bus, the store's downsampled track and the mission's progress,
@@ -14,82 +15,28 @@ import contextlib
 import logging
 import math
 import time
-from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
 from typing import Any
 
 from groundstation.errors import LinkError, NotFoundError, StateError
 from groundstation.links.base import VehicleLink
-from groundstation.model import ROAZ_II, STORK_I, GeoPoint, Mission, VehicleProfile, VehicleState
+from groundstation.model import Mission, VehicleState
 from groundstation.planning.drift import Compensation
-from groundstation.planning.missions import nav_positions
-from groundstation.service.codec import flown_mission, state_to_json
+from groundstation.service.codec import flown_mission
 from groundstation.service.commands import COMMANDS, Commander, moved_mission
 from groundstation.service.config import ServiceConfig, VehicleConfig
 from groundstation.service.events import EventBus
-from groundstation.service.progress import Failsafe, MissionRun
+from groundstation.service.handle import VehicleHandle, default_profile, same_route
+from groundstation.service.progress import MISSION_MODES, Failsafe, MissionRun
 from groundstation.service.states import LinkStatus, MissionStatus, mission_move
 from groundstation.service.store import Store
 
 log = logging.getLogger(__name__)
 
 LinkFactory = Callable[[VehicleConfig], VehicleLink]
-__all__ = ["COMMANDS", "Fleet", "VehicleHandle", "same_route"]
-#: States kept per vehicle for the camera's pose interpolation (about 10 s of PX4 telemetry).
-RECENT_STATES = 500
-
-
-def default_profile(config: VehicleConfig) -> VehicleProfile:
-    base = STORK_I if config.kind == "uav" else ROAZ_II
-    home = None
-    if config.home_lat_deg is not None and config.home_lon_deg is not None:
-        home = GeoPoint(config.home_lat_deg, config.home_lon_deg, 0.0)
-    return replace(base, vehicle_id=config.vehicle_id, home=home)
-
-
-@dataclass(eq=False)
-class VehicleHandle:
-    config: VehicleConfig
-    profile: VehicleProfile
-    link: VehicleLink
-    status: LinkStatus = LinkStatus.CONNECTING
-    state: VehicleState | None = None
-    last_seen: float = 0.0
-    mission_id: int | None = None
-    last_track: float = 0.0
-    task: asyncio.Task[None] | None = field(default=None, repr=False)
-    #: (time.monotonic(), state) of the last RECENT_STATES states: the camera's poses are interpolated in it.
-    recent: deque[tuple[float, VehicleState]] = field(default_factory=lambda: deque(maxlen=RECENT_STATES),
-                                                      repr=False)
-    #: Fleet clock time of the last upload moved with the slick's drift (None: not moved).
-    moved_at: float | None = None
-    paused_at: float | None = None
-    resumed_at: float | None = None
-    moved_speed_mps: float = 0.0
-    #: Held by every command from its state checks to its stored state change (service/commands.py).
-    lock: asyncio.Lock = field(default_factory=asyncio.Lock, repr=False)
-    #: What this service saw of the mission it started (None: none started, or it ended).
-    run: MissionRun | None = None
-    #: The command in progress, for the truth after a timeout (commands.py).
-    pending: Any = field(default=None, repr=False)
-
-    @property
-    def vehicle_id(self) -> str:
-        return self.config.vehicle_id
-
-    def to_api(self, now: float) -> dict[str, Any]:
-        base = state_to_json(self.state) if self.state else {"vehicle_id": self.vehicle_id, "kind": self.config.kind}
-        base.update(link=self.status.value, last_seen_s=(now - self.last_seen) if self.last_seen else None,
-                    mission_id=self.mission_id)
-        return base
-
-
-def same_route(a: Mission, b: Mission, tol_deg: float = 1e-5) -> bool:
-    """Whether two missions visit the same positions (a vehicle's copy may add / drop DO items)."""
-    pa, pb = nav_positions(a.items), nav_positions(b.items)
-    return len(pa) == len(pb) and all(abs(x[0] - y[0]) < tol_deg and abs(x[1] - y[1]) < tol_deg
-                                      for x, y in zip(pa, pb))
+__all__ = ["COMMANDS", "Fleet", "VehicleHandle", "same_route"]   # the last two live in service/handle.py
+#: A vehicle's STATUSTEXT is read this recent (s) with each telemetry state.
+TEXT_WITHIN_S = 5.0
 
 
 class Fleet:
@@ -204,6 +151,7 @@ class Fleet:
                                        "lat_deg": state.lat_deg, "lon_deg": state.lon_deg})
         handle.state = state
         handle.last_seen = now
+        self._texts(handle)
         handle.recent.append((now, state))
         self._set_status(handle, LinkStatus.CONNECTED if state.link_ok else LinkStatus.LOST,
                          f"{handle.vehicle_id}: the vehicle reports its link as down")
@@ -214,10 +162,29 @@ class Fleet:
                                   state.alt_m if math.isfinite(state.alt_m) else 0.0, state.sprayer_on)
         self._progress(handle, state)
 
+    def _texts(self, handle: VehicleHandle) -> None:
+        """The vehicle's STATUSTEXTs as the link last heard them: a geofence breach while our mission runs is
+        an alert (the action the vehicle takes for it is then a mode failsafe)."""
+        says = getattr(handle.link, "vehicle_says", None)
+        text = says(TEXT_WITHIN_S) if callable(says) else ""
+        if not text or text == handle.last_text:
+            return
+        handle.last_text = text
+        run = handle.run
+        if run is None or run.mission_id != handle.mission_id or handle.mission_id is None:
+            return
+        row = self.store.missions.brief(handle.mission_id)
+        if row["status"] in (MissionStatus.RUNNING.value, MissionStatus.PAUSED.value):
+            for failsafe in run.vehicle_text(text):
+                self._failsafe(handle, row, failsafe)
+
     def _progress(self, handle: VehicleHandle, state: VehicleState) -> None:
         """The mission's progress, end and failsafes, judged only from what was seen since we started it."""
         run = handle.run
-        if handle.mission_id is None or run is None or run.mission_id != handle.mission_id:
+        if handle.mission_id is None:
+            return
+        if run is None or run.mission_id != handle.mission_id:
+            self._running_unasked(handle, state)
             return
         row = self.store.missions.brief(handle.mission_id)
         if row["status"] not in (MissionStatus.RUNNING.value, MissionStatus.PAUSED.value):
@@ -248,6 +215,28 @@ class Fleet:
                                       "progress": 1.0 if finished else run.progress,
                                       "status": changes.get("status", row["status"])})
 
+    def _running_unasked(self, handle: VehicleHandle, state: VehicleState) -> None:
+        """The vehicle drives the mission we uploaded, but no start was answered (a start that timed out took
+        effect late, or an upload replaced a mission it was driving): the stored status follows the vehicle."""
+        if handle.mission_id is None or handle.lock.locked() or not (state.armed and state.mode in MISSION_MODES):
+            handle.unasked_since = None
+            return
+        row = self.store.missions.brief(handle.mission_id)
+        run = MissionRun(row["id"], int(row["count"]), handle.config.kind)
+        if row["status"] != MissionStatus.UPLOADED.value or not run.about_this_mission(state):
+            return
+        if handle.unasked_since is None:
+            handle.unasked_since = state.time_s
+        if state.time_s - handle.unasked_since < run.settle_s:
+            return
+        handle.unasked_since, handle.run = None, run
+        run.observe(state)
+        self.mission_status(row["id"], MissionStatus.RUNNING, why="seen driving it")
+        self.event("alert", f"{handle.vehicle_id}: mission {row['id']} is running on the vehicle ({state.mode}, "
+                            f"armed, item {state.mission_current} of {run.count}) without a start answered: "
+                            "recorded as running", vehicle_id=handle.vehicle_id,
+                   data={"mission_id": row["id"], "status": "running"})
+
     def _catch_up(self, handle: VehicleHandle, run: MissionRun, row: dict[str, Any], state: VehicleState) -> None:
         verdict = run.catch_up(state, int(row["current"]))
         if verdict is not None and verdict[0] == "wait":
@@ -271,7 +260,11 @@ class Fleet:
         mission as interrupted, so nothing follows it automatically and resume is checked against it."""
         says = getattr(handle.link, "vehicle_says", None)
         text = says() if callable(says) else ""
-        message = f"{handle.vehicle_id}: failsafe: {failsafe.message}" + (f"; vehicle says: {text!r}" if text else "")
+        run = handle.run
+        why = failsafe.message + ("; its geofence action" if failsafe.kind == "mode" and run is not None
+                                  and run.fence_breached else "")
+        message = f"{handle.vehicle_id}: failsafe: {why}" + (
+            f"; vehicle says: {text!r}" if text and text not in why else "")
         if failsafe.interrupts:
             message += f". Mission {row['id']} interrupted; nothing more is sent automatically"
             self.mission_status(row["id"], MissionStatus.INTERRUPTED, why=failsafe.message)

@@ -214,22 +214,29 @@ class Operation:
         if self.state not in (_S.RUNNING, _S.COMPLETED, _S.AWAITING_APPROVAL, _S.FAILED, _S.IDLE):
             raise StateError(f"the operation is {self.state.value}; replan once it is running or finished")
         spill = self.watcher.fused() if self.watcher else None
+        spill_id, from_camera = self.spill_id, self._from_camera
         if spill is not None and not spill.geometry.is_empty:
-            self.spill_id = self._store_spill(spill)
-            self._from_camera = True
-        if self.spill_id is None:
+            spill_id, from_camera = self._store_spill(spill), True
+        if spill_id is None:
             raise StateError("nothing to replan from: no detection and no spill in this operation")
+        self._check_budget(spill_id)
+        self.spill_id, self._from_camera = spill_id, from_camera
         self._move(_S.PLANNING, f"replanning spill {self.spill_id} (asked by {who})")
         return self.describe()
 
     def plan_spill(self, spill_id: int) -> dict[str, Any]:
         """Start the operation from a stored spill (no survey)."""
         self.services.store.spills.get(spill_id)
+        self._check_budget(spill_id)
         self.spill_id = spill_id
         self._from_camera = False
         self.started = time.monotonic()
         self._move(_S.PLANNING, f"planning spill {spill_id}")
         return self.describe()
+
+    def _check_budget(self, spill_id: int) -> None:
+        """The operation's plan settings on this spill, against the work budget: 422 before it plans."""
+        self.services.plans.check_budget(replace(self.settings.plan, spill_id=spill_id))
 
     # ---------------------------------------------------------------- the loop
     async def run(self) -> None:

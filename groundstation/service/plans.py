@@ -1,11 +1,10 @@
-"""Plans: run the team planner for a stored spill (in an executor), turn the result into
-per-vehicle missions, store both, approve, export. The planning itself is
+"""Plans: run the team planner for a stored spill (in a process of its own, ``service/plan_worker.py``:
+cancelled, it is killed), turn the result into per-vehicle missions, store both, approve, export. The planning itself is
 :func:`groundstation.planning.team.plan_operation`; nothing here decides a path.
 """
 
 from __future__ import annotations
 
-import asyncio
 import json
 import math
 import time
@@ -19,17 +18,15 @@ from shapely.geometry import mapping
 from groundstation.errors import InputError
 from groundstation.geo import LocalFrame
 from groundstation.model import BorderParams, CoverageParams, GeoPoint, Mission, Plan, Spill
-from groundstation.io.geojson import plan_to_geojson
-from groundstation.io.kml import plan_to_kml
 from groundstation.io.qgc import plan_json
 from groundstation.io.wpl import wpl_text
 from groundstation.planning.drift import Drift, drift_spacing_m, predicted_spill
-from groundstation.planning.missions import asv_mission, uav_mission
-from groundstation.planning.team import plan_operation
+from groundstation.service import budget
 from groundstation.service.codec import mission_from_json, mission_to_json, spill_from_row
 from groundstation.service.config import SafetyConfig
 from groundstation.service.events import EventBus, _clean
 from groundstation.service.fleet import Fleet, VehicleHandle
+from groundstation.service.plan_worker import PlanJob, PlanProcesses
 from groundstation.service.safety import violations
 from groundstation.service.states import PlanStatus, plan_move
 from groundstation.service.store import Store
@@ -81,11 +78,6 @@ def launch_point(handle: VehicleHandle, frame: LocalFrame) -> tuple[GeoPoint, st
     return GeoPoint(frame.lat0, frame.lon0, 0.0), "spill frame origin (no position known)"
 
 
-def _enu(frame: LocalFrame, point: GeoPoint) -> tuple[float, float]:
-    e, n = frame.to_enu(point.lon_deg, point.lat_deg)
-    return float(e), float(n)
-
-
 def plan_report(plan: Plan, missions: list[Mission], rules: SafetyConfig, fleet: Fleet) -> dict[str, Any]:
     """What the operator reads before approving: per-vehicle metrics, product, time, safety findings."""
     uav = [{"vehicle_id": c.vehicle_id, "method": c.method, "swath_width_m": c.swath_width_m,
@@ -105,6 +97,8 @@ class PlanService:
         self.store = store
         self.bus = bus
         self.executor = executor
+        #: the planner runs in a process per plan (service/plan_worker.py), so a cancelled plan really stops
+        self.planner = PlanProcesses()
         self.fleet = fleet
         self.rules = rules
 
@@ -121,10 +115,23 @@ class PlanService:
         return {**{k: row[k] for k in ("id", "spill_id", "status", "created", "params", "geojson", "report")},
                 "missions": missions}
 
+    def check_budget(self, request: PlanRequest, spill: Spill | None = None) -> None:
+        """The work budget (legs, clipping, sorties, ASV waypoints) before the planner runs: a
+        :class:`~groundstation.errors.PlanningError` (422) naming what is too big and what to change."""
+        swath = request.coverage().swath_m
+        budget.check_swath(swath)
+        spill = spill or spill_from_row(self.store.spills.get(request.spill_id))
+        uavs, asvs = self.fleet.of_kind("uav"), self.fleet.of_kind("asv")
+        product_kg = spill.area_m2 / 1e4 * request.application_rate_kg_per_ha
+        budget.check_work(budget.estimate_work(spill.geometry, swath, product_kg, [h.profile.payload_kg for h in uavs],
+                                               request.border_offset_m, request.asv_spacing_m, len(asvs)))
+
     async def create(self, request: PlanRequest, progress: Callable[[str, float], None] | None = None,
                      drift: Drift | None = None) -> dict[str, Any]:
-        """Plan, store as a draft, publish. ``drift``: a measured drift to use instead of the configured forcing."""
+        """Plan, store as a draft, publish. ``drift``: a measured drift to use instead of the configured forcing.
+        The work budget is checked first, whoever asks (the plans API, the operation, a replan)."""
         spill = spill_from_row(self.store.spills.get(request.spill_id))
+        self.check_budget(request, spill)
         uavs, asvs = self.fleet.of_kind("uav"), self.fleet.of_kind("asv")
         if not uavs and not asvs:
             raise InputError("no vehicle is configured; add a UAV or an ASV to the configuration first")
@@ -139,9 +146,10 @@ class PlanService:
         notify = progress or (lambda _stage, _f: None)
         notify("planning", 0.1)
         started = time.monotonic()
-        loop = asyncio.get_running_loop()
-        plan, missions, geojson, kml = await loop.run_in_executor(
-            self.executor, _plan_and_missions, spill, request, uavs, asvs, homes)
+        job = PlanJob(spill, request.coverage(), request.border(), tuple(h.profile for h in uavs),
+                      tuple(h.profile for h in asvs), {h.vehicle_id: homes[h.vehicle_id] for h in uavs + asvs},
+                      {h.vehicle_id: (h.config.sprinkler_aim_channel, h.config.pump_channel) for h in asvs})
+        plan, missions, geojson, kml = await self.planner.run(job)      # cancelled: its process is killed
         notify("planned", 0.9)
         report = plan_report(plan, missions, self.rules, self.fleet)
         report["compute_time_s"] = time.monotonic() - started
@@ -207,22 +215,3 @@ class PlanService:
         if fmt == "waypoints":
             return wpl_text(mission), "text/plain", f"plan-{plan_id}-{mission.vehicle_id}.waypoints"
         raise InputError(f"unknown export format {fmt!r}; use plan, waypoints, geojson or kml")
-
-
-def _plan_and_missions(spill: Spill, request: PlanRequest, uavs: list[VehicleHandle], asvs: list[VehicleHandle],
-                       homes: dict[str, GeoPoint]) -> tuple[Plan, list[Mission], dict[str, Any], str]:
-    """Runs in the executor: the planner, the mission writer and the GeoJSON / KML exports (all pure)."""
-    frame = spill.frame
-    plan = plan_operation(spill, [h.profile for h in uavs], [h.profile for h in asvs], request.coverage(),
-                          request.border(), [_enu(frame, homes[h.vehicle_id]) for h in uavs],
-                          [_enu(frame, homes[h.vehicle_id]) for h in asvs])
-    # one mission per sortie: PX4 ends a mission at its RTL, so each sortie is uploaded on its own
-    missions = [uav_mission(c, frame, homes[c.vehicle_id], sortie=i) for c in plan.uav for i in range(len(c.sorties))]
-    configs = {h.vehicle_id: h.config for h in asvs}
-    missions += [asv_mission(b, frame, homes[b.vehicle_id], sprinkler_servo=configs[b.vehicle_id].sprinkler_aim_channel,
-                             pump_servo=configs[b.vehicle_id].pump_channel)
-                 for b in plan.asv if b.waypoints]
-    geojson = plan_to_geojson(plan)
-    for feature in geojson["features"]:
-        feature["properties"].setdefault("layer", feature["properties"].get("kind"))
-    return plan, missions, geojson, plan_to_kml(plan)

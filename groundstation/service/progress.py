@@ -16,7 +16,8 @@ since the start, so a new mission is never judged from the previous one's ``miss
 
 Failsafes (:meth:`MissionRun.failsafes`) are what the vehicle did that this service did not
 command: an RTL / LAND / HOLD it switched to by itself before the end, a disarm in flight, a
-position that went away (GPS lost), a battery below ``low_battery_pct``. Pure: no I/O here.
+position that went away (GPS lost), a battery below ``low_battery_pct``, a geofence breach the vehicle
+reported in a STATUSTEXT (:meth:`MissionRun.vehicle_text`). Pure: no I/O here.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ MISSION_MODES = frozenset({"MISSION", "AUTO"})
 FAILSAFE_MODES = frozenset({"RETURN_TO_LAUNCH", "RTL", "LAND", "HOLD", "SMART_RTL", "LOITER"})
 #: Above this relative altitude (m) a UAV counts as flying.
 AIRBORNE_M = 1.0
+#: At or below this battery level (%) it is an alert, and no mission is started or resumed.
+LOW_BATTERY_PCT = 20.0
 
 
 @dataclass(frozen=True)
@@ -50,7 +53,7 @@ class MissionRun:
     mission_id: int
     count: int
     kind: str
-    low_battery_pct: float = 20.0
+    low_battery_pct: float = LOW_BATTERY_PCT
     armed_seen: bool = False
     flying_seen: bool = False
     low_seen: bool = False
@@ -123,6 +126,18 @@ class MissionRun:
         self._last = state
         return None
 
+    def vehicle_text(self, text: str) -> list[Failsafe]:
+        """A STATUSTEXT the vehicle sent while this mission ran: a geofence breach is an alert (once per run);
+        the action the vehicle then takes (RTL / LAND / HOLD) is a mode failsafe of its own."""
+        if not fence_breach(text) or "geofence" in self._reported:
+            return []
+        self._reported.add("geofence")
+        return [Failsafe("geofence", f"breached its geofence (vehicle says {text!r})", False)]
+
+    @property
+    def fence_breached(self) -> bool:
+        return "geofence" in self._reported
+
     @property
     def progress(self) -> float:
         return min(1.0, max(0, self.current) / max(1, self.count))
@@ -144,16 +159,23 @@ class MissionRun:
         landed = last.armed and not state.armed
         if self._suspect is not None:
             mode, since, at = self._suspect
+            if not ending and state.mode != mode and state.mode in FAILSAFE_MODES and \
+                    state.mode != self.commanded_mode:
+                mode = state.mode              # one failsafe going on (PX4: Hold for COM_FAIL_ACT_T, then RTL)
+                self._suspect = (mode, since, at)
             if ending or (state.mode != mode and not landed):
                 self._suspect = None
             elif state.time_s - since >= self.settle_s or landed:    # it landed in the mode it chose
                 self._suspect = None
                 found.append(Failsafe("mode", f"switched to {mode} by itself at item {at} of {self.count} "
                                               "(not commanded by this ground station)", True))
-        if landed and self.kind == "uav" and not ending and not found and "mode" not in self._reported and \
-                math.isfinite(last.alt_m) and last.alt_m > AIRBORNE_M:
-            found.append(Failsafe("disarm", f"disarmed in flight at {last.alt_m:.1f} m, item {self.current} "
-                                            f"of {self.count}", True))
+        if landed and not ending and not found and "mode" not in self._reported:
+            if self.kind == "uav" and math.isfinite(last.alt_m) and last.alt_m > AIRBORNE_M:
+                found.append(Failsafe("disarm", f"disarmed in flight at {last.alt_m:.1f} m, item {self.current} "
+                                                f"of {self.count}", True))
+            elif self.kind != "uav" and last.mode in MISSION_MODES:
+                found.append(Failsafe("disarm", f"disarmed while driving its mission (mode {last.mode}), item "
+                                                f"{self.current} of {self.count}", True))
         had_fix = math.isfinite(last.lat_deg) and math.isfinite(last.lon_deg)
         if had_fix and not (math.isfinite(state.lat_deg) and math.isfinite(state.lon_deg)):
             found.append(Failsafe("gps", "lost its position (no GPS fix)", False))
@@ -164,6 +186,28 @@ class MissionRun:
         fresh = [f for f in found if f.kind not in self._reported]
         self._reported.update(f.kind for f in fresh)
         return fresh
+
+
+def fence_breach(text: str) -> bool:
+    """Whether a vehicle's STATUSTEXT reports a geofence breach: PX4 v1.16's health check says "Geofence:
+    exceeding maximum distance to Home" (or "... altitude above Home", "... approaching or outside geofence")
+    and then takes GF_ACTION; ArduPilot says "Fence Breached" / "Fence breach"."""
+    low = text.lower()
+    return "geofence" in low and "requires" not in low or "fence breach" in low
+
+
+def unfit_to_go(state: VehicleState | None, resuming: bool) -> str | None:
+    """Why the vehicle's own state says a mission should not be started (no position) or resumed (no position,
+    battery low: the vehicle's own failsafe brought it back) now; None: nothing. Arming on a low battery is
+    the autopilot's to refuse (PX4: "Arming denied: low battery")."""
+    if state is None:
+        return None
+    if not (math.isfinite(state.lat_deg) and math.isfinite(state.lon_deg)):
+        return "it has no position (no GPS fix): it cannot fly or drive a mission"
+    if resuming and math.isfinite(state.battery_pct) and state.battery_pct <= LOW_BATTERY_PCT:
+        return (f"its battery is at {state.battery_pct:.0f} % (at or below {LOW_BATTERY_PCT:.0f} %): bring it back "
+                "and recharge it")
+    return None
 
 
 def on_the_ground(state: VehicleState | None) -> bool:

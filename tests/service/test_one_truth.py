@@ -62,7 +62,10 @@ async def test_upload_over_a_running_mission_is_refused_before_the_vehicle_gets_
         assert r.status_code == 200, r.text
         assert live.services.store.missions.get(running["id"])["status"] == "superseded"
         new = live.services.store.missions.list(plan_id=other, vehicle_id="asv1")[0]
-        assert new["status"] == "uploaded" and live.services.fleet.get("asv1").mission_id == new["id"]
+        assert new["status"] in ("uploaded", "running") and live.services.fleet.get("asv1").mission_id == new["id"]
+        # the boat, armed in AUTO, drives the new mission at once: stored as running, not "uploaded" while it runs
+        await wait_for(lambda: live.services.store.missions.get(new["id"])["status"] == "running", 60, 0.2)
+        assert mocks.asv.mode == "AUTO" and mocks.asv.armed
         events = [e["message"] for e in (await live.get("/api/events")).json() if e["kind"] == "mission"]
         assert any(f"mission {running['id']} superseded" in m for m in events)
 

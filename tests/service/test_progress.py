@@ -148,3 +148,23 @@ def test_a_land_without_position_updates_is_the_mode_failsafe_not_a_disarm_in_fl
     run = MissionRun(13, COUNT, "uav")
     states = _states(*_sortie()[:8], ("LAND", True, 10.0, 6), ("LAND", False, 10.0, 6))
     assert _failsafes(run, states) == ["mode"]
+
+
+def test_px4_geofence_hold_then_rtl_is_one_failsafe_and_its_text_an_alert() -> None:
+    """PX4 v1.16 on a geofence breach (GF_ACTION 3, seen on SITL): "Geofence: exceeding maximum distance to
+    Home", "Failsafe activated: entering Hold for 5 seconds", then RTL. Hold for less than settle_s, then RTL:
+    still the vehicle's own failsafe (it was missed when the Hold turned into RTL)."""
+    run = MissionRun(8, COUNT, "uav")
+    for s in _states(*_sortie()[:8]):
+        run.observe(s)
+        assert run.failsafes(s) == []
+    assert [f.kind for f in run.vehicle_text("Geofence: exceeding maximum distance to Home")] == ["geofence"]
+    assert run.vehicle_text("Geofence: exceeding maximum distance to Home") == []      # once per run
+    assert run.vehicle_text("RTL: start return at 30 m") == []
+    assert run.fence_breached
+    chain = _states(("HOLD", True, 10.0, 5), ("HOLD", True, 10.0, 5),
+                    *[("RETURN_TO_LAUNCH", True, 10.0, 5)] * 4, t0=100.0)
+    assert _failsafes(run, chain) == ["mode"]
+    fresh = MissionRun(9, COUNT, "uav")
+    assert fresh.vehicle_text("Preflight Fail: Geofence RTL requires valid home") == []
+    assert [f.kind for f in fresh.vehicle_text("Fence Breached")] == ["geofence"]     # ArduPilot's words

@@ -7,7 +7,6 @@ from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from groundstation.service import budget
-from groundstation.service.codec import spill_from_row
 from groundstation.service.plans import PlanRequest
 from groundstation.service.routers.deps import (
     MAX_ID, OperatorDep, PlanId, reply, services, unless_client_leaves,
@@ -36,18 +35,6 @@ class PlanBody(BaseModel):
                                              "missions are moved by the drift since then")
 
 
-def check_budget(request: Request, plan: PlanRequest) -> None:
-    """The work budget (legs, clipping, sorties, ASV waypoints) before the planner runs: 422 over it."""
-    s = services(request)
-    swath = plan.coverage().swath_m
-    budget.check_swath(swath)
-    spill = spill_from_row(s.store.spills.get(plan.spill_id))
-    uavs, asvs = s.fleet.of_kind("uav"), s.fleet.of_kind("asv")
-    product_kg = spill.area_m2 / 1e4 * plan.application_rate_kg_per_ha
-    budget.check_work(budget.estimate_work(spill.geometry, swath, product_kg, [h.profile.payload_kg for h in uavs],
-                                           plan.border_offset_m, plan.asv_spacing_m, len(asvs)))
-
-
 @router.post("", status_code=201)
 async def create_plan(body: PlanBody, request: Request, _: OperatorDep) -> JSONResponse:
     """Plan both vehicles' work on a stored spill; the plan starts as a draft for the operator to approve.
@@ -55,7 +42,7 @@ async def create_plan(body: PlanBody, request: Request, _: OperatorDep) -> JSONR
     The work (legs, sorties, waypoints) is estimated first and refused (422) above the planner's budget;
     a client that leaves before the answer cancels the plan (nothing is stored)."""
     plan = PlanRequest(**body.model_dump())
-    check_budget(request, plan)
+    services(request).plans.check_budget(plan)          # 422 before anything runs
     return reply(await unless_client_leaves(request, services(request).plans.create(plan)), 201)
 
 
