@@ -39,6 +39,7 @@ def parse(*argv: str):
     (["sim", "--asv-start", "-33.86,151.2"], "asv_start", (-33.86, 151.2)),
     (["sim", "--wind-mps", "-3,-4"], "wind_mps", (-3.0, -4.0)),
     (["sim", "--current-mps", "-0.2,0.1"], "current_mps", (-0.2, 0.1)),
+    (["demo", "--drift-mps", "-0.05,0.02"], "drift_mps", (-0.05, 0.02)),
 ])
 def test_negative_values_are_taken_as_written(argv: list[str], dest: str, value: object) -> None:
     args = parse(*argv)
@@ -63,6 +64,10 @@ def test_a_real_option_after_a_negative_value_is_still_an_option() -> None:
     (["sim", "--latency", "0.05"], ["sim", "--latency-s", "0.05"], "latency_s", 0.05),
     (["sim", "--battery", "20"], ["sim", "--battery-pct", "20"], "battery_pct", 20.0),
     (["sim", "--home", "41,-8"], ["sim", "--uav-home", "41,-8"], "uav_home", (41.0, -8.0)),
+    (["demo", "--rate-kg-per-ha", "3"], ["demo", "--application-rate-kg-per-ha", "3"], "rate_kg_per_ha", 3.0),
+    (["demo", "--timeout", "90"], ["demo", "--timeout-s", "90"], "timeout", 90.0),
+    # the demo's older one-number drift: that speed toward the north-east, as EAST,NORTH
+    (["demo", "--drift-mps", "0.1"], ["demo", "--drift-mps", "0.0707107,0.0707107"], "drift_mps", (0.0707107, 0.0707107)),
 ])
 def test_old_spellings_stay_as_aliases(old: list[str], new: list[str], dest: str, value: object) -> None:
     assert getattr(parse(*old), dest) == pytest.approx(value) == getattr(parse(*new), dest)

@@ -17,15 +17,16 @@ DEMO_OUT = Path("out") / "demo"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``demo`` to the CLI."""
+    from groundstation.commands.arguments import accept_negative_values
     from groundstation.demo.options import add_demo_arguments
 
-    p = subparsers.add_parser(
+    p = accept_negative_values(subparsers.add_parser(
         "demo", help="run the whole operation with mock vehicles and the dashboard (or --plan-only)",
         description=("Run the whole operation hands-free: a simulated world at Leixoes with a drifting slick, a mock "
                      "PX4 UAV and a mock ASV on MAVLink/UDP, the service in auto mode and the dashboard. Without "
                      "--headless it prints the dashboard URL and keeps serving until Ctrl+C. With --plan-only it "
                      "just plans the thesis' slick into out/demo."),
-        formatter_class=argparse.RawDescriptionHelpFormatter)
+        formatter_class=argparse.RawDescriptionHelpFormatter))
     add_demo_arguments(p)
     p.add_argument("--plan-only", action="store_true",
                    help="only plan the thesis' slick into --out (no service, no vehicles)")

@@ -34,6 +34,7 @@ from typing import Any
 
 import httpx
 
+from groundstation.commands.arguments import accept_negative_values
 from groundstation.demo.options import add_demo_arguments
 from groundstation.demo.report import build_report
 from groundstation.demo.scene import Scenario, Truth, make_scenario, sample_tracks
@@ -188,8 +189,8 @@ async def _started(thing: Any) -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="groundstation demo", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = accept_negative_values(argparse.ArgumentParser(prog="groundstation demo", description=__doc__,
+                                                            formatter_class=argparse.RawDescriptionHelpFormatter))
     add_demo_arguments(parser)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     return run_demo(parser.parse_args(argv))

@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -53,8 +52,7 @@ def make_scenario(args: argparse.Namespace) -> Scenario:
     uav_home = geo(c.x - 30.0, miny - 60.0)
     asv_home = geo(c.x + 20.0, miny - 45.0)
     rep = geo(c.x + 8.0, c.y - 6.0)                 # the report is a few metres off
-    heading = math.radians(45.0)
-    drift = (args.drift_mps * math.sin(heading), args.drift_mps * math.cos(heading))
+    drift = (float(args.drift_mps[0]), float(args.drift_mps[1]))        # EAST,NORTH m/s (demo/options.py)
     return Scenario(frame, slick, uav_home, asv_home, (rep.lat_deg, rep.lon_deg), drift)
 
 

@@ -39,7 +39,7 @@ def test_headless_demo_at_10x(tmp_path: Path, drift_model: str) -> None:
     assert {"wall", "sim"} <= set(report["durations_s"])
     used = report["plan"]["drift"]
     assert used["source"] == ("forcing" if drift_model == "forecast" else "estimated")
-    truth = report["drift_mps"] * math.sin(math.radians(45)), report["drift_mps"] * math.cos(math.radians(45))
+    truth = report["drift_en_mps"]                 # what the simulated slick really did (EAST,NORTH)
     assert math.hypot(used["east_mps"] - truth[0], used["north_mps"] - truth[1]) <= 0.02, used
     # the UAV climbed over the reported position, mapped the slick at rest, and the plan ran
     assert list(report["operation"]["times_s"]) == ["surveying", "mapping", "planning", "awaiting_approval",
