@@ -2,7 +2,8 @@
 #   docker compose -f docker/compose.yaml up --build
 # Then open http://127.0.0.1:8080 ; the API token is printed once in the service's log
 # (docker compose -f docker/compose.yaml logs groundstation) and kept in the "data" volume.
-# This repository's tests do not exercise this file.
+# tests/test_docker.py checks that this file agrees with the Dockerfile (config path, data volume, port); the
+# PX4 container beside it is not exercised by the tests.
 services:
   px4:
     image: jonasvautherin/px4-gazebo-headless:1.14.2
@@ -19,6 +20,7 @@ services:
     depends_on: [px4]
     volumes:
       - data:/data
+      # the same file the image carries as its default; edit it here and restart, no rebuild needed
       - ./groundstation.toml:/config/groundstation.toml:ro
     ports:
       - "127.0.0.1:8080:8080"
