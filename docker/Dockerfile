@@ -42,7 +42,7 @@ COPY docker/selfcheck.py ./docker/selfcheck.py
 RUN python docker/selfcheck.py
 
 USER operator
-ENV GROUNDSTATION_DATA_DIR=/data
+ENV GROUNDSTATION_DATA_DIR=/data PYTHONUNBUFFERED=1
 VOLUME /data
 EXPOSE 8080
 HEALTHCHECK --interval=30s --timeout=5s --start-period=60s \

@@ -17,6 +17,7 @@ carries neither. Two tiers:
 
 from __future__ import annotations
 
+import http.client
 import json
 import posixpath
 import re
@@ -247,8 +248,8 @@ class Image:
             elif step.instruction.op == "RUN" and re.search(r"\bnpm ci\b", step.instruction.args):
                 modules = posixpath.join(step.workdir, "node_modules") + "/"
                 if path.startswith(modules):
-                    package = "/".join(path[len(modules):].split("/")[:2 if path[len(modules):].startswith("@")
-                                                                       else 1])
+                    parts = path[len(modules):].split("/")
+                    package = "/".join(parts[:2] if parts[0].startswith("@") else parts[:1])   # @scope/name
                     reason = self.npm_provides(stage, step, package)
                     if reason is None:
                         return None
@@ -263,13 +264,15 @@ class Image:
             reason = self.origin(earlier, posixpath.join(npm.workdir, name))
             if reason is not None:
                 return f"line {npm.instruction.line} runs npm ci in {npm.workdir} without its {name} ({reason})"
-        lock_source = next(posixpath.join(context_path(src), "package-lock.json")
-                           if not src.endswith(".json") else context_path(src)
-                           for s in steps(earlier) if s.copy and s.copy.from_stage is None
-                           for src in s.copy.sources if s.copy.landing(src) in (npm.workdir, lock_path))
+        lock_source = next((context_path(src) if s.copy.landing(src) == lock_path
+                            else posixpath.join(context_path(src), "package-lock.json")
+                            for s in steps(earlier) if s.copy and s.copy.from_stage is None
+                            for src in s.copy.sources if s.copy.landing(src) in (npm.workdir, lock_path)), None)
+        if lock_source is None:
+            return f"line {npm.instruction.line} runs npm ci on a lock file that is not from the repository"
         locked = json.loads((self.root / lock_source).read_text()).get("packages", {})
         if f"node_modules/{package}" not in locked:
-            return f"{lock_source} does not lock {package}, so npm ci at line {npm.instruction.line} does not install it"
+            return f"{lock_source} does not lock {package}: npm ci at line {npm.instruction.line} does not install it"
         return None
 
     def problems(self) -> list[str]:
@@ -285,7 +288,7 @@ class Image:
         found = []
         installs = [s for s in final_steps if s.instruction.op == "RUN" and "pip install" in s.instruction.args]
         editable = [s for s in installs
-                    if (m := re.search(r"(?:-e|--editable)[ =](\S+)", s.instruction.args))
+                    if (m := re.search(r"(?:^|\s)(?:-e|--editable)[ =](\S+)", s.instruction.args))
                     and posixpath.normpath(posixpath.join(s.workdir, m.group(1))) == home]
         if not editable:
             found.append(f"the final stage does not install the package editable from {home} (pip install -e {home}):"
@@ -301,16 +304,23 @@ class Image:
             reason = self.origin(final, config)
             if reason is not None:
                 found.append(f"the configuration CMD names ({config}) is not in the image: {reason}")
+        found += self.host_node_modules()
+        return found
+
+
+    def host_node_modules(self) -> list[str]:
+        """A COPY of the checkout's web/ into a directory where npm ci ran must not bring the host's node_modules."""
+        found = []
         for stage in self.stages:
-            for step in steps(stage):
-                if step.instruction.op == "RUN" and re.search(r"\bnpm ci\b", step.instruction.args):
-                    for s in steps(stage):
-                        for src in s.copy.sources if s.copy and s.copy.from_stage is None else ():
-                            repo = posixpath.join(context_path(src), "node_modules")
-                            if (s.copy.landing(src) == step.workdir and (self.root / context_path(src)).is_dir()
-                                    and not ignored(repo, self.rules)):
-                                found.append(f"line {s.copy.line} would copy a host {repo} over the image's own"
-                                             f" npm ci; leave it out in .dockerignore")
+            npm_dirs = {s.workdir for s in steps(stage)
+                        if s.instruction.op == "RUN" and re.search(r"\bnpm ci\b", s.instruction.args)}
+            for s in steps(stage):
+                for src in s.copy.sources if s.copy and s.copy.from_stage is None else ():
+                    modules = posixpath.join(context_path(src), "node_modules")
+                    if (s.copy.landing(src) in npm_dirs and (self.root / context_path(src)).is_dir()
+                            and not ignored(modules, self.rules)):
+                        found.append(f"line {s.copy.line} would copy a host {modules} over the image's own npm ci;"
+                                     f" leave it out in .dockerignore")
         return found
 
 
@@ -342,6 +352,15 @@ def test_the_checkout_state_changes_nothing(tmp_path: Path, node_modules: bool) 
     let_in = Image(DOCKERFILE.read_text(), _without("web/node_modules/")(DOCKERIGNORE.read_text()), root=root)
     assert any("would copy a host web/node_modules over" in p for p in let_in.problems())   # a clone too: it may
     # run `make web` tomorrow
+
+
+def test_a_lock_file_without_leaflet_is_found(tmp_path: Path) -> None:
+    root = _checkout(tmp_path, node_modules=False)
+    lock = json.loads((root / "web" / "package-lock.json").read_text())
+    lock["packages"] = {k: v for k, v in lock["packages"].items() if "leaflet" not in k}
+    (root / "web" / "package-lock.json").write_text(json.dumps(lock))
+    problems = Image(DOCKERFILE.read_text(), DOCKERIGNORE.read_text(), root=root).problems()
+    assert any("web/package-lock.json does not lock leaflet" in p for p in problems), problems
 
 
 def test_what_is_needed_is_what_the_code_reads() -> None:
@@ -493,7 +512,7 @@ def test_the_image_serves_the_dashboard(image: str) -> None:
             try:
                 health = _get(f"{base}/api/health")
                 break
-            except (urllib.error.URLError, ConnectionError, TimeoutError):
+            except (urllib.error.URLError, http.client.HTTPException, ConnectionError, TimeoutError):
                 running = _docker("inspect", "-f", "{{.State.Running}}", container).stdout.strip()
                 assert running == "true", f"the container stopped:\n{_docker('logs', container).stderr[-4000:]}"
                 time.sleep(1)
