@@ -307,7 +307,6 @@ class Image:
         found += self.host_node_modules()
         return found
 
-
     def host_node_modules(self) -> list[str]:
         """A COPY of the checkout's web/ into a directory where npm ci ran must not bring the host's node_modules."""
         found = []
@@ -322,6 +321,22 @@ class Image:
                         found.append(f"line {s.copy.line} would copy a host {modules} over the image's own npm ci;"
                                      f" leave it out in .dockerignore")
         return found
+
+
+def _without(line_start: str) -> Callable[[str], str]:
+    def edit(text: str) -> str:
+        lines = text.splitlines()
+        kept = [line for line in lines if not line.startswith(line_start)]
+        assert len(kept) == len(lines) - 1, f"no single line starts with {line_start!r}"
+        return "\n".join(kept) + "\n"
+    return edit
+
+
+def _replace(old: str, new: str) -> Callable[[str], str]:
+    def edit(text: str) -> str:
+        assert text.count(old) == 1, f"{old!r} is not in the file once"
+        return text.replace(old, new)
+    return edit
 
 
 def test_the_dockerfile_provides_what_the_service_reads() -> None:
@@ -350,8 +365,8 @@ def test_the_checkout_state_changes_nothing(tmp_path: Path, node_modules: bool) 
     problems = Image(_without("RUN npm ci")(DOCKERFILE.read_text()), DOCKERIGNORE.read_text(), root=root).problems()
     assert any("the dashboard (web/node_modules/leaflet/dist/leaflet.js) is not at" in p for p in problems)
     let_in = Image(DOCKERFILE.read_text(), _without("web/node_modules/")(DOCKERIGNORE.read_text()), root=root)
-    assert any("would copy a host web/node_modules over" in p for p in let_in.problems())   # a clone too: it may
-    # run `make web` tomorrow
+    # a fresh clone too: the same context brings a host node_modules once someone runs `make web`
+    assert any("would copy a host web/node_modules over" in p for p in let_in.problems())
 
 
 def test_a_lock_file_without_leaflet_is_found(tmp_path: Path) -> None:
@@ -369,22 +384,6 @@ def test_what_is_needed_is_what_the_code_reads() -> None:
                                   "missions/vehicles.json", "missions/thesis-blob.geojson"}
     for rel in need.values():          # the repository holds all but what npm ci installs
         assert (ROOT / rel).is_file() or "/node_modules/" in rel, rel
-
-
-def _without(line_start: str) -> Callable[[str], str]:
-    def edit(text: str) -> str:
-        lines = text.splitlines()
-        kept = [line for line in lines if not line.startswith(line_start)]
-        assert len(kept) == len(lines) - 1, f"no single line starts with {line_start!r}"
-        return "\n".join(kept) + "\n"
-    return edit
-
-
-def _replace(old: str, new: str) -> Callable[[str], str]:
-    def edit(text: str) -> str:
-        assert text.count(old) == 1, f"{old!r} is not in the file once"
-        return text.replace(old, new)
-    return edit
 
 
 PLANTED_DOCKERFILE = [
