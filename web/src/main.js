@@ -4,6 +4,7 @@
 import { adoptTokenFromUrl, api, ApiError, getOr, getToken, LiveSocket, setToken } from "./api.js";
 import { toFeatures } from "./geojson.js";
 import { OperatorMap } from "./map.js";
+import { operationText, renderOperationPill, renderReport, surveyMission } from "./operation.js";
 import { CameraView, EventLog, renderMissions, VehiclePanel } from "./panels.js";
 
 const TILES_KEY = "groundstation.tiles";
@@ -19,6 +20,7 @@ const state = {
   shownSpillKey: "",
   shownPlanKey: "",
   health: null,
+  operation: null,
 };
 
 // ---------------------------------------------------------------- confirmation + token
@@ -161,6 +163,16 @@ async function loadTrack(vehicle) {
   });
 }
 
+/** A UAV on the ground films no sea: say so in words the operator can read, not only in the frame. */
+function showCameraNote(vehicle) {
+  if (vehicle.kind !== "uav") return;
+  const note = $("#camera-note");
+  const onGround = !vehicle.armed && !(Number(vehicle.alt_m) > 1.0);
+  note.hidden = !onGround;
+  const text = `${vehicle.vehicle_id} is on the ground: its camera sees no sea, so there is no slick to detect yet.`;
+  if (onGround && note.textContent !== text) note.textContent = text;
+}
+
 function onVehicle(vehicle) {
   const isNew = !state.vehicles.has(vehicle.vehicle_id);
   const merged = { ...(state.vehicles.get(vehicle.vehicle_id) || {}), ...vehicle };
@@ -169,6 +181,7 @@ function onVehicle(vehicle) {
   vehicles.update(merged);
   map.showVehicle(merged);
   map.growSprayed(merged, swathFor(merged.kind, merged.vehicle_id));
+  showCameraNote(merged);
 }
 
 function selectedPlan() {
@@ -289,15 +302,42 @@ function onMissionUpdate(data) {
   const known = state.missions.find((m) => m.id === id);
   if (!known) return; // the next poll brings the whole record
   Object.assign(known, data, { id });
-  renderMissions($("#missions"), state.missions, state.selectedPlanId);
+  showMissions();
+}
+
+/** The stored missions, and the survey mission while the UAV flies one (it belongs to no plan). */
+function showMissions() {
+  const op = state.operation;
+  const survey = op ? surveyMission(op, state.vehicles.get(op.uav_id)) : null;
+  renderMissions($("#missions"), state.missions, state.selectedPlanId, [survey]);
+}
+
+/** The operation's state (GET /api/operation): the top bar, the report card, the survey row. */
+async function refreshOperation() {
+  await poll("operation", async () => {
+    const op = await getOr("/api/operation", null);
+    state.operation = op;
+    renderOperationPill($("#operation-status"), op);
+    renderReport($("#operation-report"), op);
+    const pipeline = Boolean(op && op.pipeline !== false);
+    $("#operation-line").textContent = pipeline
+      ? operationText(op) || "operation: idle"
+      : "This service runs no operation pipeline: plan and command the vehicles below.";
+    $("#survey-form").hidden = !pipeline;
+    if (op && op.uav_id) $("#survey-button").textContent = `Survey with ${op.uav_id}`;
+    showMissions();
+  });
 }
 
 /** The operation's own progress (pipeline: state + message; planning: stage + fraction). */
 function onTaskProgress(data) {
   const pill = $("#operation-status");
-  if (data.task === "plan") pill.textContent = `planning: ${data.stage} ${Math.round((data.fraction || 0) * 100)} %`;
-  else pill.textContent = `operation: ${data.state || "?"}${data.message ? ` - ${data.message}` : ""}`;
-  pill.hidden = false;
+  if (data.task === "plan") {
+    pill.textContent = `planning: ${data.stage} ${Math.round((data.fraction || 0) * 100)} %`;
+    pill.hidden = false;
+  } else {
+    refreshOperation(); // the state as stored (held, report) rather than the message alone
+  }
 }
 
 /**
@@ -376,7 +416,7 @@ async function refreshFast() {
   });
   await poll("missions", async () => {
     state.missions = await getOr("/api/missions", []);
-    renderMissions($("#missions"), state.missions, state.selectedPlanId);
+    showMissions();
     await refreshMovedRoutes();
   });
   await poll("events", async () => {
@@ -405,6 +445,7 @@ async function refreshMovedRoutes() {
 }
 
 async function refreshSlow() {
+  await refreshOperation();
   await poll("health", async () => {
     state.health = await api("GET", "/api/health");
     const pill = $("#service-status");
@@ -595,6 +636,29 @@ $("#approve-button").addEventListener("click", async () => {
   }
 });
 
+$("#survey-centre").addEventListener("click", () => {
+  const centre = map.map.getCenter();
+  $("#survey-lat").value = centre.lat.toFixed(6);
+  $("#survey-lon").value = centre.lng.toFixed(6);
+});
+
+$("#survey-form").addEventListener("submit", async (event) => {
+  event.preventDefault();
+  const form = $("#survey-form");
+  if (!form.reportValidity()) return;
+  const lat = Number($("#survey-lat").value);
+  const lon = Number($("#survey-lon").value);
+  const uav = (state.operation && state.operation.uav_id) || "the UAV";
+  const op = await act({
+    question: `Send ${uav} to survey the slick reported at ${lat.toFixed(5)}, ${lon.toFixed(5)}? It will take off and climb over that position until the whole slick is in view.`,
+    output: $("#survey-answer"),
+    vehicleId: state.operation ? state.operation.uav_id : undefined,
+    call: () => api("POST", "/api/operation/survey", { lat_deg: lat, lon_deg: lon }),
+    describe: (o) => `survey sent: ${operationText(o) || "operation started"}`,
+  });
+  if (op) await refreshOperation();
+});
+
 const COMMAND_QUESTION = {
   upload: (id, plan) => `Upload plan #${plan} to ${id}?`,
   start: (id) => `Start the mission on ${id}? It will arm and move.`,
@@ -623,6 +687,26 @@ async function onVehicleCommand(vehicleId, command) {
   });
   if (answer) refreshFast();
 }
+
+// ---------------------------------------------------------------- legend
+
+/** Most of the map stays visible: the legend is open only where it covers at most a tenth of the
+ * map (a small window gets it folded; the operator's own choice is kept). */
+const LEGEND_MAX_SHARE = 0.1;
+const legend = $("#legend");
+let legendChosen = false;
+legend.querySelector("summary").addEventListener("click", () => {
+  legendChosen = true;
+});
+function fitLegend() {
+  if (legendChosen) return;
+  const box = $(".map-panel").getBoundingClientRect();
+  legend.open = true;
+  const open = legend.getBoundingClientRect();
+  legend.open = open.width * open.height <= LEGEND_MAX_SHARE * box.width * box.height;
+}
+window.addEventListener("resize", fitLegend);
+fitLegend();
 
 // ---------------------------------------------------------------- start
 

@@ -160,7 +160,7 @@ export class VehiclePanel {
  * Progress bars: every mission (sortie) of the plan being shown, UAVs first; without a
  * plan, the latest mission of each vehicle.
  */
-export function renderMissions(container, missions, planId = null) {
+export function renderMissions(container, missions, planId = null, extra = []) {
   let rows = planId === null ? [] : missions.filter((m) => m.plan_id === planId);
   if (!rows.length) {
     const latest = new Map();
@@ -170,6 +170,8 @@ export function renderMissions(container, missions, planId = null) {
     }
     rows = [...latest.values()];
   }
+  // A mission outside any plan (the survey) replaces what its vehicle flew before.
+  for (const m of extra.filter(Boolean)) rows = [m, ...rows.filter((r) => r.vehicle_id !== m.vehicle_id)];
   if (!rows.length) {
     container.innerHTML = '<p class="muted">No mission uploaded.</p>';
     return;
@@ -182,10 +184,14 @@ export function renderMissions(container, missions, planId = null) {
     const n = (perVehicle.get(m.vehicle_id) || 0) + 1;
     perVehicle.set(m.vehicle_id, n);
     const pct = Math.round(Math.min(Math.max(Number(m.progress) || 0, 0), 1) * 100);
-    const row = el("div", { class: "mission", "data-vehicle": m.vehicle_id, "data-status": m.status || "" });
+    const row = el("div", {
+      class: `mission${m.survey ? " mission-survey" : ""}`,
+      "data-vehicle": m.vehicle_id,
+      "data-status": m.status || "",
+    });
     const label = el("div", { class: "mission-label" });
     const items = Number.isFinite(m.count) && m.count ? ` · item ${Math.max(m.current ?? 0, 0)}/${m.count}` : "";
-    const sortie = m.kind === "uav" ? ` sortie ${n}` : "";
+    const sortie = m.survey ? " survey" : m.kind === "uav" ? ` sortie ${n}` : "";
     label.append(
       el("strong", {}, m.vehicle_id),
       `${sortie} · ${m.status}${items}`,
