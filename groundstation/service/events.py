@@ -2,7 +2,10 @@
 
 A message is ``{"type": ..., "data": {...}, "seq": n}``, encoded to JSON once per publish.
 Each subscriber owns a bounded queue; a subscriber too slow to keep up loses its oldest
-messages (counted in ``dropped``) instead of slowing everyone else down.
+*telemetry* messages (:data:`LOSSY`: vehicle states, progress, spray, detections; the next one
+replaces them), counted in ``dropped``, instead of slowing everyone else down. Alerts, events,
+missions and plans are never dropped for telemetry: an operator on a slow link must still see the
+failsafe (only a subscriber holding a whole queue of them unread loses its oldest).
 """
 
 from __future__ import annotations
@@ -10,12 +13,15 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+from collections import deque
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 MESSAGE_TYPES = ("hello", "vehicle", "progress", "detection", "plan", "event", "alert", "spray", "mission")
+#: What a slow subscriber may lose: messages the next one of their kind supersedes.
+LOSSY = frozenset({"vehicle", "progress", "detection", "spray"})
 
 
 def _clean(value: Any) -> Any:
@@ -35,8 +41,32 @@ def encode(kind: str, data: dict[str, Any], seq: int) -> str:
 
 @dataclass(eq=False)
 class Subscription:
-    queue: asyncio.Queue[str]
+    """One subscriber's queue (at most ``size`` messages): :meth:`get` the next, in publish order."""
+
+    size: int
     dropped: int = 0
+    messages: deque[tuple[bool, str]] = field(default_factory=deque)       # (lossy, text)
+    _ready: asyncio.Event = field(default_factory=asyncio.Event)
+
+    def put(self, text: str, lossy: bool) -> None:
+        if len(self.messages) >= self.size:
+            self._drop_one()
+        self.messages.append((lossy, text))
+        self._ready.set()
+
+    def _drop_one(self) -> None:
+        self.dropped += 1
+        for i, (lossy, _) in enumerate(self.messages):
+            if lossy:
+                del self.messages[i]
+                return
+        self.messages.popleft()              # a whole queue of alerts unread: the oldest goes
+
+    async def get(self) -> str:
+        while not self.messages:
+            self._ready.clear()
+            await self._ready.wait()
+        return self.messages.popleft()[1]
 
 
 class EventBus:
@@ -56,15 +86,12 @@ class EventBus:
         self._seq += 1
         text = encode(kind, data, self._seq)
         for sub in self._subs:
-            if sub.queue.full():
-                sub.queue.get_nowait()
-                sub.dropped += 1
-            sub.queue.put_nowait(text)
+            sub.put(text, kind in LOSSY)
         return self._seq
 
     @asynccontextmanager
     async def subscribe(self) -> AsyncIterator[Subscription]:
-        sub = Subscription(asyncio.Queue(self.queue_size))
+        sub = Subscription(self.queue_size)
         self._subs.add(sub)
         try:
             yield sub

@@ -65,7 +65,7 @@ async def websocket(ws: WebSocket) -> None:
         reader = asyncio.create_task(_drain(ws))
         try:
             while not reader.done():
-                getter = asyncio.ensure_future(sub.queue.get())
+                getter = asyncio.ensure_future(sub.get())
                 done, _ = await asyncio.wait({getter, reader}, return_when=asyncio.FIRST_COMPLETED)
                 if getter not in done:
                     getter.cancel()
