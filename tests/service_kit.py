@@ -57,6 +57,21 @@ async def wait_for(predicate: Callable[[], Any], timeout_s: float = 60.0, every_
     return await asyncio.wait_for(loop(), timeout_s)
 
 
+async def all_connected(live: Live) -> bool:
+    """Whether every configured vehicle's link is connected (GET /api/health)."""
+    return all(v == "connected" for v in (await live.get("/api/health")).json()["vehicles"].values())
+
+
+async def approved_plan(live: Live, feature: dict[str, Any], swath_width_m: float = 12.0) -> int:
+    """Store ``feature`` as a spill, plan it and approve the plan: the plan's id."""
+    spill = (await live.post("/api/spills", json=feature)).json()
+    r = await live.post("/api/plans", json={"spill_id": spill["id"], "swath_width_m": swath_width_m})
+    assert r.status_code == 201, r.text
+    plan_id = int(r.json()["id"])
+    assert (await live.post(f"/api/plans/{plan_id}/approve")).status_code == 200
+    return plan_id
+
+
 def toml_config(config: dict[str, Any], vehicles: list[dict[str, Any]]) -> str:
     """A ``groundstation serve --config`` file: top-level keys, then one ``[[vehicles]]`` table each."""
     import json

@@ -13,26 +13,13 @@ from typing import Any
 
 import pytest
 
-from service_kit import Live, Mocks, wait_for
+from service_kit import Live, Mocks, all_connected, approved_plan, wait_for
 
 pytestmark = pytest.mark.timeout(240)
 
 #: Rounds of upload + start / pause / resume / abort under loss (each command is judged against the boat).
 ROUNDS = 7
 LOSS_PCT = 50.0
-
-
-async def _connected(live: Live) -> bool:
-    return all(v == "connected" for v in (await live.get("/api/health")).json()["vehicles"].values())
-
-
-async def _approved_plan(live: Live, blob_geojson: dict[str, Any]) -> int:
-    spill = (await live.post("/api/spills", json=blob_geojson)).json()
-    r = await live.post("/api/plans", json={"spill_id": spill["id"], "swath_width_m": 12})
-    assert r.status_code == 201, r.text
-    plan_id = int(r.json()["id"])
-    assert (await live.post(f"/api/plans/{plan_id}/approve")).status_code == 200
-    return plan_id
 
 
 def _loss(mocks: Mocks, pct: float) -> None:
@@ -77,8 +64,8 @@ async def test_commands_under_50_pct_loss_answer_what_the_boat_did(
     tally: dict[str, int] = {}
     started = time.monotonic()
     async with make_service(vehicles=mocks.vehicles) as live:
-        await wait_for(lambda: _connected(live), 120)
-        plan_id = await _approved_plan(live, blob_geojson)
+        await wait_for(lambda: all_connected(live), 120)
+        plan_id = await approved_plan(live, blob_geojson)
         link = live.services.fleet.get("asv1").link
         for _ in range(ROUNDS):
             if mocks.asv.armed:

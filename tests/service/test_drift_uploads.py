@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, mapping, shape
 
-from service_kit import Live, Mocks, wait_for
+from service_kit import Live, Mocks, all_connected, wait_for
 from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
 from groundstation.planning.missions import nav_positions
 from groundstation.service.codec import mission_from_json
@@ -35,10 +35,6 @@ def _en(positions: list[tuple[float, float]]) -> np.ndarray:
     return np.column_stack([e, n])
 
 
-async def _connected(live: Live) -> bool:
-    return all(v == "connected" for v in (await live.get("/api/health")).json()["vehicles"].values())
-
-
 async def _approved_plan(live: Live) -> dict[str, Any]:
     spill = (await live.post("/api/spills", json=_slick_feature())).json()
     r = await live.post("/api/plans", json={"spill_id": spill["id"], "swath_width_m": 12, "outline_age_s": 20})
@@ -59,7 +55,7 @@ async def test_uploads_are_moved_with_the_drift_and_a_stale_one_is_not_started(m
     clock = mocks.world.clock.now
     async with make_service(vehicles=mocks.vehicles, clock=clock,
                             drift={"current_mps": list(CURRENT), "wind_mps": list(WIND), "max_start_delay_s": 60}) as live:
-        await wait_for(lambda: _connected(live), 60)
+        await wait_for(lambda: all_connected(live), 60)
         before = clock()
         plan = await _approved_plan(live)
         report = plan["report"]["drift"]
@@ -123,7 +119,7 @@ async def test_uploads_are_moved_with_the_drift_and_a_stale_one_is_not_started(m
 
 async def test_no_drift_configured_uploads_the_plan_as_it_is(make_service: Any, mocks: Mocks) -> None:
     async with make_service(vehicles=mocks.vehicles, clock=mocks.world.clock.now) as live:
-        await wait_for(lambda: _connected(live), 60)
+        await wait_for(lambda: all_connected(live), 60)
         plan = await _approved_plan(live)
         assert plan["report"]["drift"]["speed_mps"] == 0.0 and plan["report"]["drift"]["asv_spacing_m"] == 30.0
         assert (await _command(live, "asv1", "upload", plan["id"])).status_code == 200

@@ -15,13 +15,9 @@ from typing import Any
 
 import pytest
 
-from service_kit import Live, Mocks, wait_for
+from service_kit import Live, Mocks, all_connected, wait_for
 
 pytestmark = pytest.mark.timeout(300)
-
-
-async def _connected(live: Live) -> bool:
-    return all(v == "connected" for v in (await live.get("/api/health")).json()["vehicles"].values())
 
 
 async def _command(live: Live, vehicle: str, command: str, plan_id: int | None = None) -> Any:
@@ -66,7 +62,7 @@ async def test_failsafe_is_an_alert_the_mission_interrupted_and_commands_refused
 
     vehicle, fault, kinds, refused, reason = CASES[case]
     async with make_service(vehicles=mocks.vehicles) as live:
-        await wait_for(lambda: _connected(live), 120)
+        await wait_for(lambda: all_connected(live), 120)
         ws = await websockets.connect(f"{live.server.ws_url}/api/ws")
         await ws.send(json.dumps({"token": live.services.token}))
         heard: list[dict[str, Any]] = []

@@ -15,22 +15,9 @@ from typing import Any
 
 import pytest
 
-from service_kit import Live, Mocks, wait_for
+from service_kit import Live, Mocks, all_connected, approved_plan, wait_for
 
 pytestmark = pytest.mark.timeout(300)
-
-
-async def _connected(live: Live) -> bool:
-    return all(v == "connected" for v in (await live.get("/api/health")).json()["vehicles"].values())
-
-
-async def _approved_plan(live: Live, blob_geojson: dict[str, Any]) -> int:
-    spill = (await live.post("/api/spills", json=blob_geojson)).json()
-    r = await live.post("/api/plans", json={"spill_id": spill["id"], "swath_width_m": 12})
-    assert r.status_code == 201, r.text
-    plan_id = int(r.json()["id"])
-    assert (await live.post(f"/api/plans/{plan_id}/approve")).status_code == 200
-    return plan_id
 
 
 async def _command(live: Live, vehicle: str, command: str, plan_id: int | None = None, **extra: Any) -> Any:
@@ -41,8 +28,8 @@ async def _command(live: Live, vehicle: str, command: str, plan_id: int | None =
 async def test_upload_over_a_running_mission_is_refused_before_the_vehicle_gets_it_and_replace_closes_it(
         make_service: Any, mocks: Mocks, blob_geojson: dict[str, Any]) -> None:
     async with make_service(vehicles=mocks.vehicles) as live:
-        await wait_for(lambda: _connected(live), 120)
-        plan_id = await _approved_plan(live, blob_geojson)
+        await wait_for(lambda: all_connected(live), 120)
+        plan_id = await approved_plan(live, blob_geojson)
         assert (await _command(live, "asv1", "upload", plan_id)).status_code == 200
         assert (await _command(live, "asv1", "start")).status_code == 200
         await wait_for(lambda: mocks.asv.current_seq >= 3, 120, 0.1)
@@ -57,7 +44,7 @@ async def test_upload_over_a_running_mission_is_refused_before_the_vehicle_gets_
         running = live.services.store.missions.list(plan_id=plan_id, vehicle_id="asv1")[0]
         assert running["status"] == "running"
 
-        other = await _approved_plan(live, blob_geojson)
+        other = await approved_plan(live, blob_geojson)
         r = await _command(live, "asv1", "upload", other, replace=True)
         assert r.status_code == 200, r.text
         assert live.services.store.missions.get(running["id"])["status"] == "superseded"
@@ -73,8 +60,8 @@ async def test_upload_over_a_running_mission_is_refused_before_the_vehicle_gets_
 async def test_two_simultaneous_uploads_leave_the_uav_with_one_whole_mission(
         make_service: Any, mocks: Mocks, blob_geojson: dict[str, Any]) -> None:
     async with make_service(vehicles=mocks.vehicles) as live:
-        await wait_for(lambda: _connected(live), 120)
-        plan_id = await _approved_plan(live, blob_geojson)
+        await wait_for(lambda: all_connected(live), 120)
+        plan_id = await approved_plan(live, blob_geojson)
         answers = await asyncio.gather(*[_command(live, "uav1", "upload", plan_id) for _ in range(2)])
         assert sorted(r.status_code for r in answers) == [200, 200], [r.text for r in answers]
         row = live.services.store.missions.get(live.services.fleet.get("uav1").mission_id)
@@ -88,7 +75,7 @@ async def test_gps_loss_is_an_alert_the_mission_interrupted_and_resume_refused_o
     import websockets
 
     async with make_service(vehicles=mocks.vehicles) as live:
-        await wait_for(lambda: _connected(live), 120)
+        await wait_for(lambda: all_connected(live), 120)
         ws = await websockets.connect(f"{live.server.ws_url}/api/ws")
         await ws.send(json.dumps({"token": live.services.token}))
         seen: list[dict[str, Any]] = []
@@ -97,7 +84,7 @@ async def test_gps_loss_is_an_alert_the_mission_interrupted_and_resume_refused_o
             async for text in ws:
                 seen.append(json.loads(text))
         listener = asyncio.create_task(listen())
-        plan_id = await _approved_plan(live, blob_geojson)
+        plan_id = await approved_plan(live, blob_geojson)
         assert (await _command(live, "uav1", "upload", plan_id)).status_code == 200
         assert (await _command(live, "uav1", "start")).status_code == 200
         mission_id = live.services.fleet.get("uav1").mission_id

@@ -7,14 +7,9 @@ from typing import Any
 
 import pytest
 
-from service_kit import Live, Mocks, wait_for
+from service_kit import Live, Mocks, all_connected, wait_for
 
 pytestmark = pytest.mark.timeout(240)
-
-
-async def _connected(live: Live) -> bool:
-    links = (await live.get("/api/health")).json()["vehicles"]
-    return all(v == "connected" for v in links.values())
 
 
 async def _plan(live: Live, blob_geojson: dict[str, Any]) -> dict[str, Any]:
@@ -27,7 +22,7 @@ async def _plan(live: Live, blob_geojson: dict[str, Any]) -> dict[str, Any]:
 async def test_plan_upload_start_pause_resume_and_progress(make_service: Any, mocks: Mocks,
                                                            blob_geojson: dict[str, Any]) -> None:
     async with make_service(vehicles=mocks.vehicles) as live:
-        await wait_for(lambda: _connected(live), 60)
+        await wait_for(lambda: all_connected(live), 60)
         vehicles = (await live.get("/api/vehicles")).json()
         assert {v["vehicle_id"] for v in vehicles} == {"uav1", "asv1"}
         assert all(v["link"] == "connected" and v["lat_deg"] is not None for v in vehicles)
@@ -84,7 +79,7 @@ async def test_unsafe_plan_is_refused_before_upload(make_service: Any, mocks: Mo
     # an operating area far from the slick: every waypoint is outside
     area = [[-8.80, 41.00], [-8.79, 41.00], [-8.79, 41.01], [-8.80, 41.01]]
     async with make_service(vehicles=mocks.vehicles, safety={"operating_area": area, "max_altitude_m": 5}) as live:
-        await wait_for(lambda: _connected(live), 60)
+        await wait_for(lambda: all_connected(live), 60)
         plan = await _plan(live, blob_geojson)
         assert plan["report"]["safety"]["uav1"]
         await live.post(f"/api/plans/{plan['id']}/approve")
@@ -99,7 +94,7 @@ async def test_vehicle_that_drops_out_is_reported_and_reattached(make_service: A
     import websockets
 
     async with make_service(vehicles=mocks.vehicles, link_lost_after_s=1.5) as live:
-        await wait_for(lambda: _connected(live), 60)
+        await wait_for(lambda: all_connected(live), 60)
         ws = await websockets.connect(f"{live.server.ws_url}/api/ws")
         await ws.send(json.dumps({"token": live.services.token}))   # never in the URL (it would be logged)
         seen: list[dict[str, Any]] = []
@@ -128,7 +123,7 @@ async def test_plan_with_a_coverage_target_is_shorter_and_holds_it(make_service:
     """POST /api/plans with coverage_target: the UAV report keeps the target, flies less than the 100 % plan;
     a target outside (0, 1] is a 422 that names the field."""
     async with make_service(vehicles=mocks.vehicles) as live:
-        await wait_for(lambda: _connected(live), 60)
+        await wait_for(lambda: all_connected(live), 60)
         spill = (await live.post("/api/spills", json=blob_geojson)).json()
         plans = {}
         for target in (1.0, 0.99):
