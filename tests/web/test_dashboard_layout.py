@@ -110,6 +110,8 @@ def test_layout_while_the_vehicles_fly_a_plan(demo_running: Any, watched_page: A
 
 def test_layout_with_the_vehicles_on_the_ground(manual_system: Any, watched_page: Any, tmp_path: Path) -> None:
     page, watch = watched_page
+    # this service runs no operation pipeline: a state the page reads (200), not an error it logs
+    assert manual_system.get("/api/operation")["pipeline"] is False
     for size in SIZES:
         where = f"{size[0]}x{size[1]}"
         _open(page, manual_system, size)
@@ -117,6 +119,10 @@ def test_layout_with_the_vehicles_on_the_ground(manual_system: Any, watched_page
         note.wait_for(state="visible", timeout=60_000)
         assert "on the ground" in note.inner_text()
         assert float(note.evaluate("e => parseFloat(getComputedStyle(e).fontSize)")) >= 14
+        wait_for(page, lambda: "no operation pipeline" in page.locator("#operation-line").inner_text(), 60,
+                 "the operation line saying there is no pipeline")
+        assert page.locator("#survey-form").is_hidden()
+        assert page.locator("#operation-status").is_hidden()
         shot = tmp_path / f"dashboard-landed-{where}.png"
         page.screenshot(path=str(shot))
         _keep(shot)
