@@ -8,6 +8,7 @@ the dashboard. Nothing here decides anything about spills, plans or vehicles.
 
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import html
 import logging
@@ -39,6 +40,7 @@ from groundstation.service.security import (
     AuthGate, BodyLimit, HostCheck, JsonGuard, TokenCheck, Tokens, allowed_hosts, error_body, load_or_create_token,
 )
 from groundstation.service.spills import SpillService
+from groundstation.service.stopping import cancel_and_wait
 from groundstation.service.store import Store
 
 log = logging.getLogger(__name__)
@@ -172,6 +174,29 @@ def install_error_handlers(app: FastAPI) -> None:
 
 # ------------------------------------------------------------------ the app
 
+#: How long stopping waits for the background tasks (the operation, the camera watcher) to end.
+BACKGROUND_STOP_S = 10.0
+
+
+async def stop_services(services: Services, started: list[Any]) -> None:
+    """Stop in order, each part awaited before what it writes to goes: the background tasks (the operation and
+    its camera watcher), the fleet's supervisors and links, the executor, and only then the store."""
+    await cancel_and_wait([t for s in started for t in _tasks_of(s)], BACKGROUND_STOP_S)
+    for s in started:                      # a starter's result that holds no task of ours: its own cancel
+        if not _tasks_of(s) and hasattr(s, "cancel"):
+            s.cancel()
+    await services.fleet.stop()
+    services.executor.shutdown(wait=False, cancel_futures=True)
+    services.store.close()
+
+
+def _tasks_of(started: Any) -> list[asyncio.Task[Any]]:
+    """The asyncio tasks a background starter returned (a task, or an object holding ``tasks``)."""
+    if isinstance(started, asyncio.Task):
+        return [started]
+    return [t for t in getattr(started, "tasks", ()) if isinstance(t, asyncio.Task)]
+
+
 def create_app(services: Services) -> FastAPI:
     from groundstation.service.routers import ROUTERS
 
@@ -182,12 +207,7 @@ def create_app(services: Services) -> FastAPI:
         try:
             yield
         finally:
-            for task in started:
-                if hasattr(task, "cancel"):
-                    task.cancel()
-            await services.fleet.stop()
-            services.executor.shutdown(wait=False, cancel_futures=True)
-            services.store.close()
+            await stop_services(services, started)
 
     app = FastAPI(title="groundstation", version=VERSION, lifespan=lifespan,
                   description="Ground station for oil-spill response: spills, plans, vehicles, missions, camera.")

@@ -29,6 +29,7 @@ from groundstation.service.events import EventBus
 from groundstation.service.handle import VehicleHandle, default_profile, same_route
 from groundstation.service.progress import MISSION_MODES, Failsafe, MissionRun
 from groundstation.service.states import LinkStatus, MissionStatus, mission_move
+from groundstation.service.stopping import cancel_and_wait
 from groundstation.service.store import Store
 
 log = logging.getLogger(__name__)
@@ -74,19 +75,16 @@ class Fleet:
 
     # -------------------------------------------------------------- lifecycle
     def start(self) -> None:
+        self.stopping = False
         for handle in self.handles.values():
             handle.task = asyncio.create_task(self._supervise(handle), name=f"link-{handle.vehicle_id}")
 
     async def stop(self, timeout_s: float = 5.0) -> None:
-        """Cancel the supervisors and close the links; a link that does not let go in time is left behind."""
+        """Cancel the supervisors and await them (a swallowed cancel is repeated: service/stopping.py), then
+        close the links; a supervisor that does not let go in time is left behind, said once, and writes
+        nothing more."""
         self.stopping = True          # a link task that does not let go in time must not write to a closed store
-        tasks = [h.task for h in self.handles.values() if h.task is not None]
-        for task in tasks:
-            task.cancel()
-        if tasks:
-            _, stuck = await asyncio.wait(tasks, timeout=timeout_s)
-            for task in stuck:
-                log.warning("%s did not stop within %.0f s", task.get_name(), timeout_s)
+        await cancel_and_wait([h.task for h in self.handles.values() if h.task is not None], timeout_s)
         for handle in self.handles.values():
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(handle.link.close(), timeout_s)
@@ -99,13 +97,15 @@ class Fleet:
         return row
 
     async def _supervise(self, handle: VehicleHandle) -> None:
-        while True:
+        while not self.stopping:
             try:
                 await handle.link.connect(timeout_s=self.config.link_timeout_s)
             except (LinkError, OSError) as exc:
                 self._set_status(handle, LinkStatus.LOST, f"{handle.vehicle_id}: cannot connect ({exc}); retrying")
                 await asyncio.sleep(1.0)
                 continue
+            if self.stopping:
+                return
             await self._resync(handle)
             try:
                 await self._follow(handle)
@@ -118,11 +118,14 @@ class Fleet:
         stream = aiter(handle.link.states())
         # the first state waits for the link's subscriptions (seconds on a fresh start): not a lost link
         wait_s = max(self.config.link_lost_after_s, self.config.link_timeout_s)
-        while True:
+        while not self.stopping:
             try:
-                state = await asyncio.wait_for(anext(stream), wait_s)
+                # asyncio.timeout, not wait_for: on 3.11 wait_for swallows a cancel landing as a state arrives,
+                # and the supervisor would outlive the fleet (and write to the closed store)
+                async with asyncio.timeout(wait_s):
+                    state = await anext(stream)
                 wait_s = self.config.link_lost_after_s
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 self._set_status(handle, LinkStatus.LOST,
                                  f"{handle.vehicle_id}: no telemetry for {self.config.link_lost_after_s:.0f} s")
                 continue
@@ -131,7 +134,7 @@ class Fleet:
             self._on_state(handle, state)
 
     def _set_status(self, handle: VehicleHandle, status: LinkStatus, message: str) -> None:
-        if handle.status == status:
+        if handle.status == status or self.stopping:    # a link going down because we stop is no news
             return
         was = handle.status
         handle.status = status
