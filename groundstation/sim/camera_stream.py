@@ -100,6 +100,7 @@ class CameraStream:
         self._server: asyncio.Server | None = None
         self._producer: asyncio.Task[None] | None = None
         self._clients: set[asyncio.Task[object]] = set()
+        self._stopping = False
 
     @property
     def url(self) -> str:
@@ -112,12 +113,19 @@ class CameraStream:
         return self
 
     async def stop(self) -> None:
-        tasks = [t for t in (self._producer, *self._clients) if t is not None]
-        for task in tasks:
-            task.cancel()
-        await asyncio.gather(*tasks, return_exceptions=True)
+        """Stop listening, end every client's connection (a reader sees the stream end at once) and the
+        producer. The client handlers end quietly: a cancelled handler task makes asyncio's streams (3.11)
+        log a ``CancelledError`` traceback from their done-callback."""
+        self._stopping = True
         if self._server is not None:
             self._server.close()
+        clients = list(self._clients)
+        for task in clients:
+            task.cancel()
+        if self._producer is not None:
+            self._producer.cancel()
+        await asyncio.gather(*clients, *(t for t in (self._producer,) if t is not None), return_exceptions=True)
+        if self._server is not None:
             with contextlib.suppress(Exception):
                 await asyncio.wait_for(self._server.wait_closed(), 1.0)
 
@@ -178,6 +186,10 @@ class CameraStream:
         except (asyncio.IncompleteReadError, asyncio.LimitOverrunError, TimeoutError,
                 ConnectionError, IndexError):
             pass
+        except asyncio.CancelledError:
+            if not self._stopping:
+                raise
+            # stop() ends the connection: the handler returns (see stop), the writer is closed below
         finally:
             writer.close()
             with contextlib.suppress(Exception):
