@@ -35,8 +35,10 @@ demo: install
 	@if [ -f web/package.json ]; then $(MAKE) --no-print-directory web; fi
 	$(BIN)/groundstation demo
 
+# every benchmark, each in its own process (a failing one is reported, the others run, the status is 1);
+# results in out/bench, in the committed bench/results only with BENCH_SAVE=1 (make bench BENCH_SAVE=1)
 bench: install
-	$(BIN)/python -m bench
+	$(BIN)/python -m bench $(BENCH_ARGS)
 
 clean:
 	rm -rf $(VENV) web/node_modules out

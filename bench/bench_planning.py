@@ -1,7 +1,8 @@
 """Planning benchmark: UAV + ASV planning time against vertex count, and the coverage acceptance figures.
 
-Run: ``.venv/bin/python bench/bench_planning.py`` (writes bench/results/bench_planning.json);
-``--f2c`` runs the Fields2Cover section alone (bench/results/bench_planning_f2c.json).
+Run: ``.venv/bin/python bench/bench_planning.py`` (writes bench_planning.json into out/bench, or into
+bench/results with ``BENCH_SAVE=1``: :mod:`bench.common`); ``--f2c`` runs the Fields2Cover section alone
+(bench_planning_f2c.json). ``python -m bench bench_planning`` runs it among the others.
 
 1. Scaling: the 268 ha large-slick outline resampled to 100 ... 100,000 vertices
    (points evenly spaced along its perimeter); median wall time of the UAV plan
@@ -296,7 +297,7 @@ def f2c_reference() -> list[dict[str, Any]]:
 
 
 def main() -> int:
-    if "--f2c" in sys.argv[1:]:  # the Fields2Cover section alone (bench/results/bench_planning_f2c.json)
+    if "--f2c" in sys.argv[1:]:  # the Fields2Cover section alone (bench_planning_f2c.json)
         write_result("bench_planning_f2c", {"fields2cover": f2c_reference(), "load_average": list(os.getloadavg())})
         return 0
     base = read_spill(SHARED / "scenarios" / "large-slick.geojson")
