@@ -33,8 +33,10 @@ MEASURE = """() => {
                       ` "${(e.textContent || '').trim().slice(0, 40)}"`;
   for (const card of cards.filter(visible)) {
     const box = card.getBoundingClientRect();
-    if (card.scrollWidth > card.clientWidth + 1) out.overflow.push(`${name(card)} ${card.scrollWidth}>${card.clientWidth}`);
-    for (const e of card.querySelectorAll('dt, dd, label, h2, h3, button, .pill, .mission-label, output, p, li, legend, summary')) {
+    if (card.scrollWidth > card.clientWidth + 1)
+      out.overflow.push(`${name(card)} ${card.scrollWidth}>${card.clientWidth}`);
+    const labels = 'dt, dd, label, h2, h3, button, .pill, .mission-label, output, p, li, legend, summary';
+    for (const e of card.querySelectorAll(labels)) {
       if (!visible(e) || e.closest('.leaflet-container')) continue;
       if (e.scrollWidth > e.clientWidth + 1 && e.clientWidth > 0)
         out.overflow.push(`${name(e)} ${e.scrollWidth}>${e.clientWidth}`);

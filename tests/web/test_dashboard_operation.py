@@ -130,7 +130,8 @@ def test_a_held_operation_shows_its_reason_in_the_top_bar(finished_demo: DemoPro
     shown = page.evaluate("""async () => {
         const m = await import('/src/operation.js');
         const pill = document.createElement('span');
-        m.renderOperationPill(pill, {state: 'running', plan_id: 3, held: 'mission 7 (uav1) was uploaded but not started'});
+        const held = 'mission 7 (uav1) was uploaded but not started';
+        m.renderOperationPill(pill, {state: 'running', plan_id: 3, held});
         return [pill.hidden, pill.textContent, pill.className];
     }""")
     assert shown[0] is False
