@@ -23,6 +23,7 @@ import contextlib
 import json
 import logging
 import secrets
+import shutil
 import socket
 import sys
 import tempfile
@@ -62,6 +63,16 @@ def run_demo(args: argparse.Namespace) -> int:
 
 
 async def _main(args: argparse.Namespace) -> int:
+    temporary = args.data_dir is None
+    data_dir = args.data_dir or Path(tempfile.mkdtemp(prefix="groundstation-demo-"))
+    try:
+        return await _demo(args, data_dir, temporary)
+    finally:
+        if temporary:       # after everything that wrote there has stopped (the store closes with the service)
+            shutil.rmtree(data_dir, ignore_errors=True)
+
+
+async def _demo(args: argparse.Namespace, data_dir: Path, temporary: bool) -> int:
     wall0 = time.monotonic()
     scenario = make_scenario(args)
     world = World(frame=scenario.frame, clock=SimClock(args.speed), slick=scenario.slick_enu,
@@ -70,43 +81,44 @@ async def _main(args: argparse.Namespace) -> int:
     plan = PlanRequest(spill_id=0, application_rate_kg_per_ha=args.rate_kg_per_ha)
     # the spreader's flow is set to the plan's rate at the UAV's cruise speed, as a crew would calibrate it
     flow = plan.application_rate_kg_per_ha / 1e4 * plan.coverage().swath_m * STORK_I.cruise_speed_mps
-    data_dir = args.data_dir or Path(tempfile.mkdtemp(prefix="groundstation-demo-"))
     token = secrets.token_urlsafe(24)
+    stopping = _Stopwatch()
+    # the exit stack unwinds in reverse: stopwatch, camera stream, service (operation, fleet, store), ASV, UAV
     async with contextlib.AsyncExitStack() as stack:
+        stack.callback(stopping.report)
         uav = await stack.enter_async_context(_started(MockPX4(
             world=world, config=replace(Px4Config(), target=("127.0.0.1", uav_port), home=scenario.uav_home,
                                         flow_kg_per_s=flow))))
         asv = await stack.enter_async_context(_started(MockASV(
             target=("127.0.0.1", asv_port), home=scenario.asv_home, world=world)))
-        stream = await stack.enter_async_context(_started(CameraStream(world, mock_pose_source(uav), fps=4.0)))
-        config = config_from_mapping({
-            "host": "127.0.0.1", "port": args.port, "data_dir": str(data_dir), "token": token, "auto": True,
-            "vehicles": [{"vehicle_id": "uav1", "kind": "uav", "url": f"udpin://127.0.0.1:{uav_port}"},
-                         {"vehicle_id": "asv1", "kind": "asv", "url": f"udpin:127.0.0.1:{asv_port}",
-                          "sprinkler_aim_channel": asv.sprinkler.aim_channel,
-                          "pump_channel": asv.sprinkler.pump_channel}],
-            "camera": {"url": stream.url, "vehicle_id": "uav1"},
-            "link_lost_after_s": 5.0,
-            # the operator's forecast: the current the slick drifts with (the simulator's own, here)
-            "drift": {"current_mps": list(scenario.drift_en_mps) if args.drift_model == "forecast" else [0.0, 0.0],
-                      "estimate": args.drift_model == "estimate"},
-        })
-        services = build_services(config, clock=world.clock.now)   # the drift runs on simulated time
-        operation = attach_pipeline(services, OperationSettings(auto=True, plan=plan))
-        server = await stack.enter_async_context(running(create_app(services), config.host, config.port))
-        print(f"demo: service on {server.url} (token {token}); data in {data_dir}", file=sys.stderr, flush=True)
+        stream = await CameraStream(world, mock_pose_source(uav), fps=4.0).start()
+        try:
+            config = _service_config(args, data_dir, token, uav_port, asv_port, asv, stream, scenario)
+            services = build_services(config, clock=world.clock.now)   # the drift runs on simulated time
+            operation = attach_pipeline(services, OperationSettings(auto=True, plan=plan))
+            server = await stack.enter_async_context(running(create_app(services), config.host, config.port))
+        finally:
+            # the camera goes before the service: the service's camera reader waits for its thread, which
+            # waits for a frame this very event loop would have to send (a 5 s read timeout per exit)
+            stack.push_async_callback(_quietly, stream.stop)
+        stack.callback(stopping.start)
+        kept = " (temporary: removed at exit; --data-dir DIR keeps it)" if temporary else ""
+        print(f"demo: service on {server.url} (token {token}); data in {data_dir}{kept}", file=sys.stderr,
+              flush=True)
         if not args.headless:
             print(f"demo: dashboard at {server.url}/?token={token}", flush=True)
         if not args.headless and not args.no_browser:
             webbrowser.open(f"{server.url}/?token={token}")
         truth = Truth()
-        sampler = asyncio.create_task(sample_tracks(world, uav, asv, truth))
+        sampler = asyncio.create_task(sample_tracks(world, uav, asv, truth), name="demo-sampler")
         sim_times: dict[str, float] = {}
         try:
             await _operate(server.url, token, scenario, services, operation, world, sim_times,
                            args.timeout - (time.monotonic() - wall0))
         finally:
             sampler.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await sampler
         described = operation.describe()
         described["sim_times_s"] = sim_times
         plan = services.plans.get(operation.plan_id) if operation.plan_id else None
@@ -124,6 +136,20 @@ async def _main(args: argparse.Namespace) -> int:
                 while not server.server.should_exit:
                     await asyncio.sleep(0.5)
     return 0 if report["completed"] else 1
+
+
+class _Stopwatch:
+    """How long the demo took to shut down (said in the log: a slow exit is seen)."""
+
+    def __init__(self) -> None:
+        self.started: float | None = None
+
+    def start(self) -> None:
+        self.started = time.monotonic()
+
+    def report(self) -> None:
+        if self.started is not None:
+            log.info("demo: shut down in %.1f s (camera, service, vehicles)", time.monotonic() - self.started)
 
 
 async def _operate(url: str, token: str, scenario: Scenario, services: Any, operation: Any, world: Any,
@@ -172,10 +198,33 @@ def _asv_loop_en(services: Any, plan_id: int | None, frame: LocalFrame) -> list[
     return out
 
 
+def _service_config(args: argparse.Namespace, data_dir: Path, token: str, uav_port: int, asv_port: int,
+                    asv: MockASV, stream: CameraStream, scenario: Scenario) -> Any:
+    """The service's configuration naming the mocks' UDP ports and the camera stream, as an operator's would."""
+    return config_from_mapping({
+        "host": "127.0.0.1", "port": args.port, "data_dir": str(data_dir), "token": token, "auto": True,
+        "vehicles": [{"vehicle_id": "uav1", "kind": "uav", "url": f"udpin://127.0.0.1:{uav_port}"},
+                     {"vehicle_id": "asv1", "kind": "asv", "url": f"udpin:127.0.0.1:{asv_port}",
+                      "sprinkler_aim_channel": asv.sprinkler.aim_channel,
+                      "pump_channel": asv.sprinkler.pump_channel}],
+        "camera": {"url": stream.url, "vehicle_id": "uav1"},
+        "link_lost_after_s": 5.0,
+        # the operator's forecast: the current the slick drifts with (the simulator's own, here)
+        "drift": {"current_mps": list(scenario.drift_en_mps) if args.drift_model == "forecast" else [0.0, 0.0],
+                  "estimate": args.drift_model == "estimate"},
+    })
+
+
 def _free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+async def _quietly(stop: Any) -> None:
+    """A mock's stop, whose failure must not hide the demo's result."""
+    with contextlib.suppress(Exception):
+        await stop()
 
 
 @contextlib.asynccontextmanager
@@ -184,8 +233,7 @@ async def _started(thing: Any) -> Any:
     try:
         yield thing
     finally:
-        with contextlib.suppress(Exception):
-            await thing.stop()
+        await _quietly(thing.stop)
 
 
 def main(argv: list[str] | None = None) -> int:
