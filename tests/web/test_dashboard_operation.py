@@ -118,6 +118,8 @@ def test_the_survey_action_sends_the_uav_and_shows_the_survey_as_its_mission(
     assert "No mission uploaded" not in page.locator("#missions").inner_text()
     wait_for(page, lambda: page.locator("#operation-status").get_attribute("data-state") in ("surveying", "mapping"),
              60, "the top bar saying the operation surveys")
+    wait_for(page, lambda: page.evaluate("window.groundstation.map.summary().survey") == 1, 60,
+             "the surveyed position on the map")
     _shot(page, tmp_path, "dashboard-surveying.png")
     assert watch.outside == [] and watch.page_errors == [] and watch.console_errors == [], watch
 

@@ -325,6 +325,13 @@ async function refreshOperation() {
       : "This service runs no operation pipeline: plan and command the vehicles below.";
     $("#survey-form").hidden = !pipeline;
     if (op && op.uav_id) $("#survey-button").textContent = `Survey with ${op.uav_id}`;
+    const surveying = op && ["surveying", "mapping"].includes(op.state);
+    map.showSurveyTarget(surveying && Array.isArray(op.target) ? op.target : null);
+    // the last reported position as the next survey's default (the operator may type another)
+    if (op && Array.isArray(op.target) && !$("#survey-lat").value && !$("#survey-lon").value) {
+      $("#survey-lat").value = Number(op.target[0]).toFixed(6);
+      $("#survey-lon").value = Number(op.target[1]).toFixed(6);
+    }
     showMissions();
   });
 }

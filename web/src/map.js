@@ -123,6 +123,7 @@ export class OperatorMap {
       asv_path: "ASV loop",
       asv_waypoint: "ASV waypoints",
       moved_route: "Routes moved with the drift",
+      survey: "Survey position",
       sprayed: "Sprayed area",
       footprint: "Camera footprint",
       detection: "Live detection",
@@ -250,6 +251,24 @@ export class OperatorMap {
   /** Where the plan's drift has taken its slick by now (the service's `GET /api/plans/{id}/predicted`). */
   showPredicted(geojson) {
     this._draw("predicted_slick", toFeatures(geojson));
+  }
+
+  /** The reported slick position the UAV surveys (`[lat, lon]`), or none. */
+  showSurveyTarget(target) {
+    const key = target ? target.join(",") : "";
+    if (this.surveyKey === key) return;
+    this.surveyKey = key;
+    this.layers.survey.clearLayers();
+    if (!target) return;
+    const marker = L.circleMarker(target, {
+      radius: 9,
+      color: "#000",
+      weight: 3,
+      fillColor: "#ffc940",
+      fillOpacity: 0.9,
+      pane: "labels",
+    });
+    this.layers.survey.addLayer(marker.bindTooltip("reported slick: the UAV surveys here"));
   }
 
   /** The camera's latest fused slick (before it is stored as a spill, and as it drifts). */
