@@ -191,20 +191,29 @@ async def download_items(link: TransferPort) -> tuple[MissionItem, ...]:
     """Every item the vehicle holds, seq 0 (home) first."""
     with link._mailbox("MISSION_COUNT", *mp.ITEMS, "MISSION_ACK") as box:
         count_msg = await exchange(link, box, mp.request_list_message(link._target()),
-                                   lambda m: m.get_type() == "MISSION_COUNT", "download (mission count)")
+                                   lambda m: m.get_type() == "MISSION_COUNT", "download (mission count)",
+                                   stray_errors=STRAY_ERRORS)
         receipt = mp.Receipt(count_msg.count)
         while not receipt.complete:
             seq = receipt.next_seq
             reply = await exchange(link, box, mp.request_message(link._target(), seq), receipt.expects,
-                                   f"download (item {seq} of {receipt.count})")
+                                   f"download (item {seq} of {receipt.count})", stray_errors=STRAY_ERRORS)
             receipt.take(reply)
         link._send(mp.ack_message(link._target(), mp.ACCEPTED))
     return tuple(item_from_wire(msg) for msg in receipt.items)
 
 
+#: Generic ``MAV_MISSION_ERROR`` ACKs a download step lets pass (asking again) before it takes one as a refusal.
+#: ArduPilot (and the mock) answer a mission item that arrives outside an upload with that ACK: on a slow, lossy
+#: link the upload's last item may be sent again just before its ACK arrives, and the vehicle's answer to the
+#: copy reaches the verifying download that follows (seen at 60 ms latency, 10 % loss, on a busy machine).
+STRAY_ERRORS = 3
+
+
 async def exchange(link: TransferPort, box: Mailbox, request: Message, accept: Callable[[Message], bool],
-                   what: str) -> Message:
-    """Send ``request`` until a message ``accept`` takes arrives; error ACKs and silence raise."""
+                   what: str, stray_errors: int = 0) -> Message:
+    """Send ``request`` until a message ``accept`` takes arrives; error ACKs and silence raise (up to
+    ``stray_errors`` generic-error ACKs are taken as answers to an earlier transfer's stray copies: asked again)."""
     deadline = time.monotonic() + link.config.transfer_timeout_s
     sent_at = last_sent = time.monotonic()
     resent = False
@@ -225,6 +234,14 @@ async def exchange(link: TransferPort, box: Mailbox, request: Message, accept: C
             link._rto.progress()
             return msg
         if msg.get_type() == "MISSION_ACK" and msg.type != mp.ACCEPTED:
+            if msg.type == mavlink.MAV_MISSION_ERROR and stray_errors > 0:
+                stray_errors -= 1
+                log.info("%s: a MISSION_ACK ERROR during %s (an answer to a stray copy of an earlier item?); "
+                         "asking again", link.vehicle_id, what)
+                check_deadline(link, deadline, what)
+                link._send(request)
+                last_sent, resent = time.monotonic(), True
+                continue
             raise mp.rejected(link.vehicle_id, msg.type, what)
 
 

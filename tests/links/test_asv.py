@@ -17,9 +17,11 @@ from groundstation.errors import CommandDenied, LinkTimeout, MissionRejected, Sp
 from groundstation.geo import LocalFrame
 from groundstation.links.asv import (AsvLink, AsvLinkConfig, LinkState, RetransmitTimer, TransferState, same_item,
                                      short_legs)
+from groundstation.links.asv_transfer import STRAY_ERRORS
 from groundstation.links.base import VehicleLink
 from groundstation.model import BorderPlan, GeoPoint, MavCmd, MavFrame, Mission, MissionItem, Waypoint
 from groundstation.planning.missions import SprinklerServo, asv_mission
+from groundstation.protocol.mission_items import item_to_wire
 from groundstation.sim.asv import AsvFaults, MockASV
 from groundstation.sim.transport import LinkFaults
 
@@ -190,6 +192,32 @@ async def test_upload_adapts_to_a_slow_link() -> None:
         await link.upload_mission(mission)
         assert held_items(mock) == expected_items(mission)
         assert link._rto.rto_s >= 0.12     # two 60 ms legs measured, not the 20 ms floor
+
+
+async def test_a_stray_item_after_an_upload_does_not_fail_the_next_download() -> None:
+    """ArduPilot (and the mock) answer a mission item outside an upload with MISSION_ACK ERROR. On a slow link
+    the upload's last item can go out again just before its ACK arrives, and the answer to that copy reaches the
+    verifying download: it is no refusal of the download (seen once under load: test_upload_adapts_to_a_slow_link
+    failed with "rejected the mission download (mission count): ERROR")."""
+    mission = grid_mission(4)
+    async with boat() as (link, mock):
+        await link.upload_mission(mission)
+        link._send(item_to_wire(mission.items[-1], len(mission.items), link._target()))     # the stray copy
+        back = await link.download_mission()
+        assert held_items(mock) == expected_items(mission)
+    assert len(back.items) == len(mission.items)
+    assert all(same_item(a, b) for a, b in zip(mission.items, back.items))
+
+
+async def test_a_download_the_vehicle_keeps_refusing_is_still_refused() -> None:
+    """The stray-copy allowance is bounded: ERROR answered to every request ends the download as refused."""
+    mission = grid_mission(3)
+    async with boat() as (link, mock):
+        await link.upload_mission(mission)
+        for _ in range(STRAY_ERRORS + 1):
+            link._send(item_to_wire(mission.items[-1], len(mission.items), link._target()))
+        with pytest.raises(MissionRejected, match="download"):
+            await link.download_mission()
 
 
 async def test_the_planners_asv_mission_runs_on_the_mock_with_the_sprinkler_aim() -> None:
