@@ -1,5 +1,6 @@
 # make install : .venv with the package and its test extras
-# make test    : install when needed, then the whole suite
+# make test    : install when needed, then the whole suite (two concurrent lanes: scripts/test_lanes.py;
+#                TEST_LANES=1 for one plain pytest)
 # make demo    : install when needed, then the main job
 PY      ?= python3
 VENV    := .venv
@@ -29,7 +30,7 @@ $(WEBSTAMP): web/package.json web/package-lock.json
 
 test: install sysdeps
 	@if [ -f web/package.json ]; then $(MAKE) --no-print-directory web; fi
-	$(BIN)/python -m pytest -q -p no:cacheprovider
+	$(BIN)/python scripts/test_lanes.py
 
 demo: install
 	@if [ -f web/package.json ]; then $(MAKE) --no-print-directory web; fi

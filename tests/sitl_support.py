@@ -22,7 +22,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from typing import IO, Iterator
 
 import pytest
 
@@ -83,6 +83,31 @@ def claim_instance(kind: str, candidates: tuple[int, ...], port_of: "callable[[i
             continue
         return Claim(instance, handle)
     raise RuntimeError(f"no free {kind} SITL instance among {candidates}")
+
+
+@contextlib.contextmanager
+def fixed_ports(owner: str, wait_s: float = 1200.0) -> "Iterator[None]":
+    """Hold the fixed ports the acceptance runs use (PX4 instance 0: 14540, 14550; the ASV's 14541) while the
+    body runs: ``make test`` runs the PX4 and the boat lanes side by side, and the two whole operations must
+    never overlap. Waits up to ``wait_s`` for the other one, saying so."""
+    LOCK_DIR.mkdir(parents=True, exist_ok=True)
+    with open(LOCK_DIR / "fixed-ports.lock", "w") as handle:
+        deadline, said = time.monotonic() + wait_s, False
+        while True:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"{owner}: the fixed ports 14540/14541/14550 stayed taken for {wait_s:.0f} s")
+                if not said:
+                    print(f"{owner}: waiting for the fixed ports (another whole operation is running)", flush=True)
+                    said = True
+                time.sleep(1.0)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 @dataclass

@@ -6,9 +6,12 @@ attaches a failed test's autopilot console to its report are in tests/conftest.p
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+from sitl_support import fixed_ports
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
@@ -16,3 +19,11 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if here in Path(str(item.fspath)).parents:
             item.add_marker(pytest.mark.sitl)
+
+
+@pytest.fixture
+def the_fixed_ports(request: pytest.FixtureRequest) -> Iterator[None]:
+    """PX4 instance 0 and ports 14540 / 14541 / 14550 for this test alone: ``make test`` runs the PX4 and the
+    boat lanes side by side, and the two whole operations use these fixed ports."""
+    with fixed_ports(request.node.nodeid):
+        yield

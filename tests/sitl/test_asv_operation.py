@@ -6,35 +6,31 @@ ArduRover 4.5.7 SITL (``--sysid 2 --speed 4 --out udpclient:127.0.0.1:14541``) a
 ``thesis-blob``. The boat's loop is judged from ArduRover's OWN telemetry, taken from its SERIAL1
 (``--serial1 udpclient`` to a port of this test), never from the service: every waypoint of the
 mission it was given reached (MISSION_ITEM_REACHED), never closer than 5 m to the oil while in
-AUTO, and the slick surrounded (one turn round it). These are the fixed ports the issue names.
+AUTO, and the slick surrounded (one turn round it). These are the fixed ports the issue names; the test holds them
+(``operation_kit.the_fixed_ports``) against the other whole operation in ``make test``'s lanes.
 """
 
 from __future__ import annotations
 
 import asyncio
-import json
 import math
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-import httpx
 import pytest
-from shapely.geometry import Point, shape
+from shapely.geometry import Point
 
 import sitl_support
 from groundstation.geo import LocalFrame
-from service_kit import ServiceProcess, toml_config, wait_for
+from operation_kit import run_operation, scene, serve
 from sitl_support import start_ardurover, start_px4
-from support import SCENARIOS, free_tcp_port, free_udp_port
+from support import free_udp_port
 
-pytestmark = [pytest.mark.asv]
+pytestmark = [pytest.mark.asv, pytest.mark.usefixtures("the_fixed_ports")]
 
 TOKEN = "sitl-asv-operation-token-0123456789"
-M_PER_DEG = 111_320.0
-SLICK = SCENARIOS / "thesis-blob.geojson"
 
 
 @dataclass
@@ -84,78 +80,37 @@ def winding_turns(points: list[tuple[float, float]], centre: tuple[float, float]
     return abs(sum((b - a + math.pi) % (2 * math.pi) - math.pi for a, b in zip(angles, angles[1:]))) / (2 * math.pi)
 
 
-async def _connected(client: httpx.AsyncClient) -> bool:
-    try:
-        links = (await client.get("/api/health")).json()["vehicles"]
-    except httpx.HTTPError:
-        return False
-    return bool(links) and all(v == "connected" for v in links.values())
-
-
-@pytest.mark.timeout(600)
+@pytest.mark.timeout(1800)    # up to 1200 s waiting for the other whole operation (the lanes), then ~6-9 min
 async def test_whole_auto_operation_with_real_px4_and_real_ardurover_flies_the_boats_loop(tmp_path: Path) -> None:
-    if not SLICK.exists():
-        pytest.skip(f"shared scenario not found: {SLICK}")
-    slick_fc = json.loads(SLICK.read_text())
-    slick = shape(slick_fc["features"][0]["geometry"])
-    minx, miny, maxx, _ = slick.bounds
-    lon_c = (minx + maxx) / 2.0
-    uav_home = (miny - 200.0 / M_PER_DEG, lon_c)
-    asv_home = (miny - 60.0 / M_PER_DEG, lon_c + 80.0 / (M_PER_DEG * math.cos(math.radians(miny))))
-
+    sc = scene()
     track, track_port = BoatTrack(), free_udp_port()
     listener = track.listen(track_port)
-    px4 = start_px4(tmp_path / "px4", uav_home, speed=4.0, instance=0, owner=__name__)
-    boat = start_ardurover(tmp_path / "ardurover", asv_home, "udpclient:127.0.0.1:14541", speed=4.0, sysid=2,
+    px4 = start_px4(tmp_path / "px4", sc.uav_home, speed=4.0, instance=0, owner=__name__)
+    boat = start_ardurover(tmp_path / "ardurover", sc.asv_home, "udpclient:127.0.0.1:14541", speed=4.0, sysid=2,
                            owner=__name__, extra=("--serial1", f"udpclient:127.0.0.1:{track_port}"))
-    port = free_tcp_port()
-    config_path = tmp_path / "groundstation.toml"
-    config_path.write_text(toml_config({"port": port, "data_dir": str(tmp_path / "data"), "token": TOKEN,
-                                        "auto": True}, [
-        {"vehicle_id": "uav1", "kind": "uav", "url": "udpin://0.0.0.0:14540"},
-        {"vehicle_id": "asv1", "kind": "asv", "url": "udpin:0.0.0.0:14541", "sprinkler_aim_channel": 9,
-         "pump_channel": 10}]))
-    service = ServiceProcess(config_path, f"http://127.0.0.1:{port}", tmp_path / "service.log")
+    service = None
     started = time.monotonic()
     try:
-        service.start()
-        async with httpx.AsyncClient(base_url=service.url, headers={"Authorization": f"Bearer {TOKEN}"},
-                                     timeout=30.0) as client:
-            await wait_for(lambda: _connected(client), 90, 0.5)
-            r = await client.post("/api/spills", json=slick_fc)
-            assert r.status_code == 201, r.text
-            r = await client.post("/api/operation/plan", json={"spill_id": r.json()["id"]})
-            assert r.status_code == 200, r.text
-
-            async def ended() -> dict[str, Any] | None:
-                assert service.proc.poll() is None, f"the service exited:\n{service.log_tail(60)}"
-                try:
-                    op = (await client.get("/api/operation")).json()
-                except httpx.HTTPError:
-                    return None                  # a busy machine: ask again
-                return op if op["state"] in ("completed", "failed") or op.get("held") else None
-            try:
-                op = await wait_for(ended, 480, 1.0)
-            except asyncio.TimeoutError:
-                op = (await client.get("/api/operation")).json()
-            events = (await client.get("/api/events", params={"limit": 10000})).json()
-            story = "\n".join(f"{e['kind']}: {e['message']}" for e in events if e["kind"] != "resync")
-            missions = (await client.get("/api/missions", params={"plan_id": op.get("plan_id")})).json()
-            asv_missions = [m for m in missions if m["vehicle_id"] == "asv1"]
-            flown = (await client.get(f"/api/missions/{asv_missions[-1]['id']}")).json() if asv_missions else {}
+        service = serve(tmp_path, TOKEN, [
+            {"vehicle_id": "uav1", "kind": "uav", "url": "udpin://0.0.0.0:14540"},
+            {"vehicle_id": "asv1", "kind": "asv", "url": "udpin:0.0.0.0:14541", "sprinkler_aim_channel": 9,
+             "pump_channel": 10}])
+        run = await run_operation(service, TOKEN, sc.slick_fc, wait_s=480)
+        asv_missions = [m for m in run.missions if m["vehicle_id"] == "asv1"]
+        flown = run.details[asv_missions[-1]["id"]] if asv_missions else {}
         # the boat's own telemetry: wait until the link has made it safe (HOLD, disarmed) after the loop
         deadline = time.monotonic() + 120
         while not (track.modes and track.modes[-1] == (4, False) and track.reached) and time.monotonic() < deadline:
             await asyncio.sleep(0.5)
-        frame = LocalFrame(slick.centroid.y, slick.centroid.x)
-        oil = frame.geom_to_enu(slick)
+        frame = LocalFrame(sc.slick.centroid.y, sc.slick.centroid.x)
+        oil = frame.geom_to_enu(sc.slick)
         pts = [tuple(map(float, frame.to_enu(lon, lat))) for lat, lon in track.positions]
         clearance = min(oil.distance(Point(p)) for p in pts) if pts else float("nan")
         turns = winding_turns(pts, (oil.centroid.x, oil.centroid.y)) if pts else 0.0
-        print(f"operation {op.get('state')} in {time.monotonic() - started:.0f} s; ArduRover reached {track.reached}; "
-              f"min clearance {clearance:.1f} m; {turns:.2f} turns; pump {sorted(track.pump)}; "
+        print(f"operation {run.op.get('state')} in {time.monotonic() - started:.0f} s; ArduRover reached "
+              f"{track.reached}; min clearance {clearance:.1f} m; {turns:.2f} turns; pump {sorted(track.pump)}; "
               f"modes {track.modes[-6:]}")
-        assert op["state"] == "completed", f"operation {op}\n{story}\n{service.log_tail(40)}"
+        assert run.op["state"] == "completed", f"operation {run.op}\n{run.story}\n{service.log_tail(40)}"
         waypoints = flown.get("flown_waypoints") or flown.get("planned_waypoints") or []
         assert waypoints and len(track.reached) >= len(waypoints), (len(waypoints), track.reached)
         assert max(track.reached) <= flown["count"]
@@ -163,10 +118,10 @@ async def test_whole_auto_operation_with_real_px4_and_real_ardurover_flies_the_b
         assert turns >= 0.95
         assert 1900 in track.pump and track.modes[-1] == (4, False)
     finally:
-        service.stop()
+        if service is not None:
+            service.stop()
         track.stop.set()
         listener.join(5)
         for pilot in (boat, px4):
             pilot.stop()
             sitl_support.RUNNING.get(__name__, []).remove(pilot)
-

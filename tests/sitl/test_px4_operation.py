@@ -7,14 +7,13 @@ asv1 is the project's mock ASV (``groundstation sim --no-uav --speed 4``) sendin
 (pymavlink, system id 1), never from the service: one arm..disarm flight per planned UAV sortie, and
 the track flown at spray height covers >= 95 % of the slick under the plan's footprint model
 (strips of the plan's swath width along the flown track, :mod:`groundstation.planning.metrics`).
-These are the fixed ports the issue names: nothing else may use instance 0 / 14540 / 14541 / 14550.
+These are the fixed ports the issue names: nothing else may use instance 0 / 14540 / 14541 / 14550, and the
+test holds them (``operation_kit.the_fixed_ports``) against the other whole operation in ``make test``'s lanes.
 """
 
 from __future__ import annotations
 
-import asyncio
 import json
-import math
 import subprocess
 import sys
 import threading
@@ -23,22 +22,20 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import httpx
 import numpy as np
 import pytest
-from shapely.geometry import shape
 
-from service_kit import ServiceProcess, toml_config, wait_for
+from operation_kit import M_PER_DEG, run_operation, scene, serve
+from service_kit import wait_for
 from sitl_support import start_px4
-from support import ROOT, SCENARIOS, free_tcp_port, free_udp_port
+from support import ROOT, free_udp_port
 
 from groundstation.geo import LocalFrame
 from groundstation.planning.metrics import covered_area_m2, sprayed_union, strip_polygons
 
+pytestmark = [pytest.mark.usefixtures("the_fixed_ports")]
+
 TOKEN = "sitl-operation-token-0123456789"
-#: metres per degree of latitude (for "200 m south")
-M_PER_DEG = 111_320.0
-SLICK = SCENARIOS / "thesis-blob.geojson"
 
 
 @dataclass
@@ -113,81 +110,44 @@ def _thinned(xy: np.ndarray, min_step_m: float) -> np.ndarray:
     return np.array(kept)
 
 
-async def _connected(client: httpx.AsyncClient) -> bool:
-    try:
-        links = (await client.get("/api/health")).json()["vehicles"]
-    except httpx.HTTPError:
-        return False
-    return bool(links) and all(v == "connected" for v in links.values())
-
-
-@pytest.mark.timeout(900)   # measured: 6 min 16 s at load 5 on 2 cores; over 9 min at load 17-21
+@pytest.mark.timeout(1500)  # measured: 6 min 16 s at load 5 on 2 cores; over 9 min at load 17-21; links may take 5 min
 async def test_whole_auto_operation_on_real_px4_flies_every_sortie_and_covers_the_slick(tmp_path: Path) -> None:
-    if not SLICK.exists():
-        pytest.skip(f"shared scenario not found: {SLICK}")
-    slick_fc = json.loads(SLICK.read_text())
-    slick = shape(slick_fc["features"][0]["geometry"])
-    minx, miny, maxx, _ = slick.bounds
-    lon_c = (minx + maxx) / 2.0
-    uav_home = (miny - 200.0 / M_PER_DEG, lon_c)                            # 200 m south of the slick
-    asv_home = (miny - 60.0 / M_PER_DEG, lon_c + 80.0 / (M_PER_DEG * math.cos(math.radians(miny))))
-
+    sc = scene()
     track = GcsTrack()
     listener = track.listen(14550, sysid=1)
-    px4 = start_px4(tmp_path / "px4", uav_home, speed=4.0, instance=0, owner=__name__)
+    px4 = start_px4(tmp_path / "px4", sc.uav_home, speed=4.0, instance=0, owner=__name__)
     asv = subprocess.Popen(
         [sys.executable, "-m", "groundstation", "sim", "--no-uav", "--no-camera", "--speed", "4",
-         "--home", f"{asv_home[0]:.7f},{asv_home[1]:.7f}", "--asv-target", "127.0.0.1:14541",
+         "--home", f"{sc.asv_home[0]:.7f},{sc.asv_home[1]:.7f}", "--asv-target", "127.0.0.1:14541",
          "--asv-bind", f"127.0.0.1:{free_udp_port()}"],
         cwd=ROOT, stdout=open(tmp_path / "asv.log", "wb"), stderr=subprocess.STDOUT)
-    port = free_tcp_port()
-    config_path = tmp_path / "groundstation.toml"
-    config_path.write_text(toml_config({"port": port, "data_dir": str(tmp_path / "data"), "token": TOKEN,
-                                        "auto": True}, [
-        {"vehicle_id": "uav1", "kind": "uav", "url": "udpin://0.0.0.0:14540"},
-        {"vehicle_id": "asv1", "kind": "asv", "url": "udpin:0.0.0.0:14541"}]))
-    service = ServiceProcess(config_path, f"http://127.0.0.1:{port}", tmp_path / "service.log")
+    service = None
     started = time.monotonic()
     try:
-        service.start()
-        async with httpx.AsyncClient(base_url=service.url, headers={"Authorization": f"Bearer {TOKEN}"},
-                                     timeout=30.0) as client:
-            await wait_for(lambda: _connected(client), 90, 0.5)
-            r = await client.post("/api/spills", json=slick_fc)
-            assert r.status_code == 201, r.text
-            r = await client.post("/api/operation/plan", json={"spill_id": r.json()["id"]})
-            assert r.status_code == 200, r.text
-
-            async def ended() -> dict[str, Any] | None:
-                op = (await client.get("/api/operation")).json()
-                return op if op["state"] in ("completed", "failed") or op.get("held") else None
-            try:
-                op = await wait_for(ended, 660, 1.0)
-            except asyncio.TimeoutError:
-                op = (await client.get("/api/operation")).json()
-            events = (await client.get("/api/events", params={"limit": 10000})).json()
-            story = "\n".join(f"{e['kind']}: {e['message']}" for e in events if e["kind"] != "resync")
-            assert op["state"] == "completed", f"operation {op}\n{story}\n{service.log_tail(40)}"
-            plan = (await client.get(f"/api/plans/{op['plan_id']}")).json()
-            missions = (await client.get("/api/missions", params={"plan_id": op["plan_id"]})).json()
-        uav = plan["report"]["uav"][0]
-        launch = plan["report"]["launch_points"]["uav1"]
+        service = serve(tmp_path, TOKEN, [
+            {"vehicle_id": "uav1", "kind": "uav", "url": "udpin://0.0.0.0:14540"},
+            {"vehicle_id": "asv1", "kind": "asv", "url": "udpin:0.0.0.0:14541"}])
+        run = await run_operation(service, TOKEN, sc.slick_fc, wait_s=660)
+        assert run.op["state"] == "completed", f"operation {run.op}\n{run.story}\n{service.log_tail(40)}"
+        uav = run.plan["report"]["uav"][0]
+        launch = run.plan["report"]["launch_points"]["uav1"]
         assert launch["source"] == "vehicle home"
-        assert abs(launch["lat_deg"] - uav_home[0]) * M_PER_DEG < 5.0           # PX4's own home, in WGS84
-        assert {m["status"] for m in missions} == {"completed"}
-        assert len([m for m in missions if m["vehicle_id"] == "uav1"]) == uav["sorties"]
+        assert abs(launch["lat_deg"] - sc.uav_home[0]) * M_PER_DEG < 5.0        # PX4's own home, in WGS84
+        assert {m["status"] for m in run.missions} == {"completed"}
+        assert len([m for m in run.missions if m["vehicle_id"] == "uav1"]) == uav["sorties"]
         await wait_for(lambda: track.flights() and not track.armed[-1][1], 60, 0.5)   # the last one landed
         flights = track.flights()
         assert len(flights) == uav["sorties"], (flights, track.armed)
         (tmp_path / "gcs-track.json").write_text(json.dumps({"armed": track.armed, "positions": track.positions}))
-        spray_alt = float(plan["params"]["spray_height_m"])
-        coverage = flown_coverage(track, slick, float(uav["swath_width_m"]), spray_alt)
+        spray_alt = float(run.plan["params"]["spray_height_m"])
+        coverage = flown_coverage(track, sc.slick, float(uav["swath_width_m"]), spray_alt)
         wall = time.monotonic() - started
         print(f"real PX4: {len(flights)} flights for {uav['sorties']} sorties, flown coverage {coverage:.4f}, "
               f"operation wall time {wall:.0f} s")
         assert coverage >= 0.95, coverage
     finally:
-        service.stop()
+        if service is not None:
+            service.stop()
         asv.terminate()
         try:
             asv.wait(10)
