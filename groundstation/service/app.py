@@ -13,6 +13,7 @@ import contextlib
 import html
 import logging
 import os
+import threading
 import time
 from collections.abc import AsyncIterator, Callable, Mapping
 from concurrent.futures import Executor, ThreadPoolExecutor
@@ -186,8 +187,26 @@ async def stop_services(services: Services, started: list[Any]) -> None:
         if not _tasks_of(s) and hasattr(s, "cancel"):
             s.cancel()
     await services.fleet.stop()
-    services.executor.shutdown(wait=False, cancel_futures=True)
+    await _drain(services.executor, EXECUTOR_STOP_S)
     services.store.close()
+
+
+#: How long stopping waits for the work already running in the executor (queued work is cancelled).
+EXECUTOR_STOP_S = 5.0
+
+
+async def _drain(executor: Executor, timeout_s: float) -> None:
+    """Cancel the executor's queued work and wait, without blocking the event loop, for what runs (it may
+    write to the store); a job still running after ``timeout_s`` is left to its daemon thread."""
+    executor.shutdown(wait=False, cancel_futures=True)
+    done = threading.Event()
+    threading.Thread(target=lambda: (executor.shutdown(wait=True), done.set()), name="gs-drain", daemon=True).start()
+    deadline = time.monotonic() + timeout_s
+    while not done.is_set():
+        if time.monotonic() > deadline:
+            log.warning("work still running in the executor after %.0f s; closing the store anyway", timeout_s)
+            return
+        await asyncio.sleep(0.05)
 
 
 def _tasks_of(started: Any) -> list[asyncio.Task[Any]]:
