@@ -7,8 +7,10 @@ one by that name picks whichever was loaded first.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import inspect
-from collections.abc import Callable
+import json
+from collections.abc import AsyncIterator, Callable
 from typing import Any
 
 import httpx
@@ -55,6 +57,27 @@ async def wait_for(predicate: Callable[[], Any], timeout_s: float = 60.0, every_
             await asyncio.sleep(every_s)
 
     return await asyncio.wait_for(loop(), timeout_s)
+
+
+@contextlib.asynccontextmanager
+async def heard_on_websocket(ws_url: str, token: str) -> AsyncIterator[list[dict[str, Any]]]:
+    """Every message of the service's WebSocket (``/api/ws``, the token in the first message), decoded, in a list
+    that grows while the body runs."""
+    import websockets
+
+    ws = await websockets.connect(f"{ws_url}/api/ws")
+    await ws.send(json.dumps({"token": token}))
+    heard: list[dict[str, Any]] = []
+
+    async def listen() -> None:
+        async for text in ws:
+            heard.append(json.loads(text))
+    listener = asyncio.create_task(listen())
+    try:
+        yield heard
+    finally:
+        listener.cancel()
+        await ws.close()
 
 
 async def all_connected(live: Live) -> bool:

@@ -9,13 +9,12 @@ in flight / while driving (the UAV's kill switch; the boat disarmed through its 
 from __future__ import annotations
 
 import asyncio
-import json
 from collections.abc import Callable
 from typing import Any
 
 import pytest
 
-from service_kit import Live, Mocks, all_connected, wait_for
+from service_kit import Live, Mocks, all_connected, heard_on_websocket, wait_for
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -58,20 +57,10 @@ CASES = {
 @pytest.mark.parametrize("case", sorted(CASES))
 async def test_failsafe_is_an_alert_the_mission_interrupted_and_commands_refused_with_the_reason(
         case: str, make_service: Any, mocks: Mocks, blob_geojson: dict[str, Any]) -> None:
-    import websockets
-
     vehicle, fault, kinds, refused, reason = CASES[case]
     async with make_service(vehicles=mocks.vehicles) as live:
         await wait_for(lambda: all_connected(live), 120)
-        ws = await websockets.connect(f"{live.server.ws_url}/api/ws")
-        await ws.send(json.dumps({"token": live.services.token}))
-        heard: list[dict[str, Any]] = []
-
-        async def listen() -> None:
-            async for text in ws:
-                heard.append(json.loads(text))
-        listener = asyncio.create_task(listen())
-        try:
+        async with heard_on_websocket(live.server.ws_url, live.services.token) as heard:
             spill = (await live.post("/api/spills", json=blob_geojson)).json()
             r = await live.post("/api/plans", json={"spill_id": spill["id"], "swath_width_m": 12})
             assert r.status_code == 201, r.text
@@ -97,9 +86,6 @@ async def test_failsafe_is_an_alert_the_mission_interrupted_and_commands_refused
             assert reason in r.json()["message"], r.text
             assert store.get(mission_id)["status"] == "interrupted"
             assert (await _command(live, vehicle, "pause")).status_code == 409    # an interrupted mission
-        finally:
-            listener.cancel()
-            await ws.close()
 
 
 def _failsafe_kinds(heard: list[dict[str, Any]], vehicle: str) -> set[str]:

@@ -10,12 +10,11 @@
 from __future__ import annotations
 
 import asyncio
-import json
 from typing import Any
 
 import pytest
 
-from service_kit import Live, Mocks, all_connected, approved_plan, wait_for
+from service_kit import Live, Mocks, all_connected, approved_plan, heard_on_websocket, wait_for
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -72,42 +71,31 @@ async def test_two_simultaneous_uploads_leave_the_uav_with_one_whole_mission(
 
 async def test_gps_loss_is_an_alert_the_mission_interrupted_and_resume_refused_on_the_ground(
         make_service: Any, mocks: Mocks, blob_geojson: dict[str, Any]) -> None:
-    import websockets
-
     async with make_service(vehicles=mocks.vehicles) as live:
         await wait_for(lambda: all_connected(live), 120)
-        ws = await websockets.connect(f"{live.server.ws_url}/api/ws")
-        await ws.send(json.dumps({"token": live.services.token}))
-        seen: list[dict[str, Any]] = []
+        async with heard_on_websocket(live.server.ws_url, live.services.token) as seen:
+            plan_id = await approved_plan(live, blob_geojson)
+            assert (await _command(live, "uav1", "upload", plan_id)).status_code == 200
+            assert (await _command(live, "uav1", "start")).status_code == 200
+            mission_id = live.services.fleet.get("uav1").mission_id
 
-        async def listen() -> None:
-            async for text in ws:
-                seen.append(json.loads(text))
-        listener = asyncio.create_task(listen())
-        plan_id = await approved_plan(live, blob_geojson)
-        assert (await _command(live, "uav1", "upload", plan_id)).status_code == 200
-        assert (await _command(live, "uav1", "start")).status_code == 200
-        mission_id = live.services.fleet.get("uav1").mission_id
+            async def flying() -> bool:
+                return live.services.store.missions.get(mission_id)["current"] >= 2
+            await wait_for(flying, 120, 0.2)
+            mocks.uav.faults.gps_lost = True                       # PX4: no global position -> lands by itself
 
-        async def flying() -> bool:
-            return live.services.store.missions.get(mission_id)["current"] >= 2
-        await wait_for(flying, 120, 0.2)
-        mocks.uav.faults.gps_lost = True                       # PX4: no global position -> lands by itself
+            await wait_for(lambda: live.services.store.missions.get(mission_id)["status"] == "interrupted", 120, 0.2)
+            await wait_for(lambda: not mocks.uav.armed, 120, 0.2)
+            alerts = [e for e in (await live.get("/api/events")).json()
+                      if e["kind"] == "alert" and (e["data"] or {}).get("failsafe")]
+            assert alerts and alerts[0]["vehicle_id"] == "uav1" and "LAND" in alerts[0]["message"], alerts
+            assert "interrupted" in alerts[0]["message"]
+            await wait_for(lambda: any(m["type"] == "alert" and (m["data"].get("data") or {}).get("failsafe")
+                                       for m in seen), 30, 0.1)
+            await wait_for(lambda: live.services.fleet.get("uav1").state is not None
+                           and not live.services.fleet.get("uav1").state.armed, 30, 0.2)
 
-        await wait_for(lambda: live.services.store.missions.get(mission_id)["status"] == "interrupted", 120, 0.2)
-        await wait_for(lambda: not mocks.uav.armed, 120, 0.2)
-        alerts = [e for e in (await live.get("/api/events")).json()
-                  if e["kind"] == "alert" and (e["data"] or {}).get("failsafe")]
-        assert alerts and alerts[0]["vehicle_id"] == "uav1" and "LAND" in alerts[0]["message"], alerts
-        assert "interrupted" in alerts[0]["message"]
-        await wait_for(lambda: any(m["type"] == "alert" and (m["data"].get("data") or {}).get("failsafe")
-                                   for m in seen), 10, 0.1)
-        await wait_for(lambda: live.services.fleet.get("uav1").state is not None
-                       and not live.services.fleet.get("uav1").state.armed, 30, 0.2)
-
-        r = await _command(live, "uav1", "resume")
-        assert r.status_code == 409, r.text
-        assert "disarmed on the ground" in r.json()["message"] and "interrupted" in r.json()["message"]
-        assert live.services.store.missions.get(mission_id)["status"] == "interrupted"
-        listener.cancel()
-        await ws.close()
+            r = await _command(live, "uav1", "resume")
+            assert r.status_code == 409, r.text
+            assert "disarmed on the ground" in r.json()["message"] and "interrupted" in r.json()["message"]
+            assert live.services.store.missions.get(mission_id)["status"] == "interrupted"

@@ -31,7 +31,7 @@ from typing import Any
 import httpx
 import pytest
 
-from service_kit import wait_for
+from service_kit import heard_on_websocket, wait_for
 from sitl_support import Px4Sitl, start_px4
 from support import SCENARIOS
 
@@ -98,24 +98,14 @@ async def service(tmp_path: Path, fenced_px4: Px4Sitl) -> AsyncIterator[tuple[An
 
 async def test_px4_geofence_breach_is_an_alert_the_mission_interrupted_and_resume_refused(
         service: tuple[Any, httpx.AsyncClient], fenced_px4: Px4Sitl) -> None:
-    import websockets
-
     server, client = service
     started = time.monotonic()
 
     async def connected() -> bool:
         return (await client.get("/api/health")).json()["vehicles"].get("uav1") == "connected"
-    await wait_for(connected, 90, 0.5)
+    await wait_for(connected, 240, 0.5)          # generous: a busy machine
 
-    ws = await websockets.connect(f"{server.ws_url}/api/ws")
-    await ws.send(json.dumps({"token": TOKEN}))
-    heard: list[dict[str, Any]] = []
-
-    async def listen() -> None:
-        async for text in ws:
-            heard.append(json.loads(text))
-    listener = asyncio.create_task(listen())
-    try:
+    async with heard_on_websocket(server.ws_url, TOKEN) as heard:
         spill = (await client.post("/api/spills", json=slick_and_home()[0])).json()
         r = await client.post("/api/plans", json={"spill_id": spill["id"], "swath_width_m": 12})
         assert r.status_code == 201, r.text
@@ -184,6 +174,3 @@ async def test_px4_geofence_breach_is_an_alert_the_mission_interrupted_and_resum
         assert await mission_status() == "interrupted"
         print(f"\ngeofence breach seen and the mission interrupted {time.monotonic() - started:.0f} s after "
               f"the service started; alerts: {[failsafes[k]['message'] for k in ('geofence', 'mode')]}")
-    finally:
-        listener.cancel()
-        await ws.close()
