@@ -9,7 +9,8 @@ Library errors are translated at the edge (``raise X(msg) from exc``)::
     │   ├── GeometryError           empty, invalid, NaN or out-of-range geometry
     │   └── NotFoundError           a requested record (spill, plan, vehicle ...) does not exist
     ├── PlanningError               a plan cannot be made (swath wider than the slick ...)
-    │   └── SafetyError             a plan breaks a safety rule (operating area, altitude, range)
+    │   ├── SafetyError             a plan breaks a safety rule (operating area, altitude, range)
+    │   └── UnreachableError        a sortie cannot reach part of the slick (carries the ENU point and numbers)
     ├── PerceptionError             a frame or pose that cannot be used
     │   └── PoseError               NaN pose, altitude <= 0, ray above the horizon
     ├── VideoError                  a stream that cannot be opened / stalled / corrupt
@@ -54,6 +55,25 @@ class PlanningError(GroundStationError):
 
 class SafetyError(PlanningError):
     """A plan would break a safety rule; it must not be uploaded."""
+
+
+class UnreachableError(PlanningError):
+    """A UAV sortie cannot reach part of the slick and come back within its endurance.
+
+    Raised by the pure sortie splitter in the plan's ENU metres; the caller that knows the frame
+    rewords it in degrees. ``point_enu`` is the first point not reached, ``distance_m`` its distance from
+    ``launch_enu``; ``needed_endurance_s`` (same reserve and climb) reaches every leg from there;
+    ``reach_m`` is how far a sortie gets today, and a launch point within ``centre_within_m`` of
+    ``centre_enu`` reaches every leg (< 0: none does).
+    """
+
+    def __init__(self, message: str, point_enu: tuple[float, float], launch_enu: tuple[float, float],
+                 distance_m: float, endurance_s: float, needed_endurance_s: float, reach_m: float,
+                 centre_enu: tuple[float, float], centre_within_m: float) -> None:
+        super().__init__(message)
+        self.point_enu, self.launch_enu, self.distance_m = point_enu, launch_enu, distance_m
+        self.endurance_s, self.needed_endurance_s, self.reach_m = endurance_s, needed_endurance_s, reach_m
+        self.centre_enu, self.centre_within_m = centre_enu, centre_within_m
 
 
 class PerceptionError(GroundStationError):

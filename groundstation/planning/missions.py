@@ -227,11 +227,28 @@ def validate_mission(mission: Mission, min_spacing_m: float = 0.0, max_items: in
         raise SafetyError(f"{label} has no waypoint; plan again before uploading")
     if len(mission.items) > max_items:
         raise SafetyError(f"{label} has {len(mission.items)} items, more than {max_items}; "
-                          "split it into sorties or widen the swath")
+                          + (_asv_too_long(mission, max_items) if mission.kind == "asv"
+                             else "split it into sorties or widen the swath"))
     for seq, item in enumerate(mission.items):
         _check_item(item, seq, label, max_alt_m)
     if min_spacing_m > 0.0:
         _check_spacing(nav_positions(mission.items), min_spacing_m, label)
+
+
+def _asv_too_long(mission: Mission, max_items: int) -> str:
+    """What makes an ASV loop fit in ``max_items``: a waypoint spacing that many fewer waypoints need, or a split.
+
+    The items (waypoints and their DO items) scale with the number of waypoints, that is with the loop
+    length over the mean gap; a spacing of mean gap x items / limit (5 % margin, whole metres) fits.
+    """
+    positions = nav_positions(mission.items)
+    gaps = [geodesic_distance_m(lon1, lat1, lon2, lat2)
+            for (lat1, lon1), (lat2, lon2) in zip(positions, positions[1:])]
+    loop_m = sum(gaps)
+    mean_gap_m = loop_m / max(len(gaps), 1)
+    spacing_m = math.ceil(mean_gap_m * len(mission.items) / max_items * 1.05)
+    return (f"widen the ASV's waypoint spacing (plan --asv-spacing-m, the profile's min_wp_spacing_m) to "
+            f"{spacing_m} m so the {loop_m / 1000:.1f} km loop fits, or split the loop into missions of at most {max_items} items")
 
 
 def _check_item(item: MissionItem, seq: int, label: str, max_alt_m: float | None) -> None:

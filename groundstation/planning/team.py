@@ -13,6 +13,7 @@ coverage stages :mod:`~groundstation.planning.coverage.sorties` and
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import asdict, replace
 from typing import Any
@@ -21,7 +22,8 @@ import numpy as np
 import shapely
 from shapely.geometry import LineString, MultiPolygon, Polygon
 
-from groundstation.errors import InputError
+from groundstation.errors import InputError, UnreachableError
+from groundstation.geo import LocalFrame
 from groundstation.model import BorderParams, CoveragePlan, CoverageParams, Plan, Spill, VehicleProfile
 from groundstation.planning.border import plan_asv_team
 from groundstation.planning.coverage.boustrophedon import boustrophedon_legs
@@ -130,7 +132,10 @@ def plan_operation(spill: Spill, uavs: Sequence[VehicleProfile], asvs: Sequence[
     the plan keeps the spill as given, the vehicles' metrics are then against the simplified one.
     """
     work = simplified(spill, simplify_m)
-    uav_plans = plan_uav_team(work, uavs, coverage, uav_launches_enu)
+    try:
+        uav_plans = plan_uav_team(work, uavs, coverage, uav_launches_enu)
+    except UnreachableError as exc:
+        raise in_degrees(exc, spill.frame) from exc
     asv_plans: tuple[Any, ...] = ()
     if asvs:
         asv_plans = tuple(plan_asv_team(work, asvs, border, asv_starts_enu))
@@ -141,7 +146,25 @@ def plan_operation(spill: Spill, uavs: Sequence[VehicleProfile], asvs: Sequence[
                         "simplify_m": simplify_m or 0.0})
 
 
-__all__ = ["plan_uav_team", "plan_operation", "simplified",
+def in_degrees(exc: UnreachableError, frame: LocalFrame) -> UnreachableError:
+    """The same refusal worded in WGS84 degrees (lat,lon, 5 decimals) instead of the plan's ENU metres."""
+    def latlon(xy: tuple[float, float]) -> str:
+        lon, lat = frame.to_wgs84(*xy)
+        return f"{float(lat):.5f},{float(lon):.5f}"
+
+    minutes = math.ceil(exc.needed_endurance_s / 60.0 - 1e-9)
+    where = (f", or launch closer: within {math.floor(exc.centre_within_m / 10) / 100:.2f} km of "
+             f"{latlon(exc.centre_enu)} (the middle of its spray legs) to reach all of it" if exc.centre_within_m >= 10
+             else "; no launch closer to the slick reaches all of it at this endurance")
+    message = (f"the UAV cannot reach the slick at {latlon(exc.point_enu)} (lat,lon), {exc.distance_m / 1000:.2f} km "
+               f"from its launch point {latlon(exc.launch_enu)}, and come back within its endurance "
+               f"({exc.endurance_s / 60:.0f} min, reserve included): a UAV with {minutes} min endurance (same reserve "
+               f"and climb) reaches the whole slick from there{where}")
+    return UnreachableError(message, exc.point_enu, exc.launch_enu, exc.distance_m, exc.endurance_s,
+                            exc.needed_endurance_s, exc.reach_m, exc.centre_enu, exc.centre_within_m)
+
+
+__all__ = ["plan_uav_team", "plan_operation", "simplified", "in_degrees",
            # re-exported from the coverage stages (sorties.py, plan.py)
            "split_sorties", "plan_from_legs", "sortie_pieces", "product_kg_per_m", "flight_budget_s",
            "vertical_time_s", "ENDURANCE_RESERVE_FRACTION"]

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-from groundstation.errors import InputError, PlanningError
+from groundstation.errors import InputError, PlanningError, UnreachableError
 from groundstation.model import CoverageParams, VehicleProfile
 from groundstation.planning.coverage.legs import SprayLegs
 from groundstation.planning.metrics import leg_times_s
@@ -56,6 +56,8 @@ class _SortieBuilder:
                  kg_per_m: float) -> None:
         self.launch, self.uav, self.budget_s = launch, uav, budget_s
         self.payload_kg, self.kg_per_m = payload_kg, kg_per_m
+        #: every leg (starts, ends), the spray height and the reserve: what :func:`_way_out` needs for a refusal
+        self.context: tuple[np.ndarray, np.ndarray, float, float] = (np.zeros((0, 2)), np.zeros((0, 2)), 0.0, 0.0)
         self.sorties: list[Legs] = []
         self._new()
 
@@ -97,12 +99,24 @@ class _SortieBuilder:
                 self._take(a, cut)
                 a = cut
             elif not self.pieces:
-                raise PlanningError(
-                    f"the UAV cannot reach the slick at ({a[0]:.0f}, {a[1]:.0f}) m ENU and come back within its "
-                    f"endurance ({self.uav.endurance_s / 60:.0f} min, reserve included): launch closer to the "
-                    "slick or use a vehicle with more endurance")
+                raise self._unreachable(a)
             self.close()
         self._take(a, b)
+
+    def _unreachable(self, a: Point) -> UnreachableError:
+        needed_s, reach_m, centre, within_m = _way_out(self, *self.context)
+        distance_m = math.dist(a, self.launch)
+        where = (f", or launch closer: within {math.floor(within_m / 10) / 100:.2f} km of ({centre[0]:.0f}, "
+                 f"{centre[1]:.0f}) m ENU" if within_m >= 10
+                 else "; no launch closer to the slick reaches all of it at this endurance")
+        return UnreachableError(
+            f"the UAV cannot reach the slick at ({a[0]:.0f}, {a[1]:.0f}) m ENU, {distance_m / 1000:.2f} km from its "
+            f"launch point, and come back within its endurance ({self.uav.endurance_s / 60:.0f} min, reserve "
+            f"included): an endurance of {math.ceil(needed_s / 60 - 1e-9):.0f} min (same reserve and climb) "
+            f"reaches the whole slick{where}",
+            point_enu=(float(a[0]), float(a[1])), launch_enu=self.launch, distance_m=distance_m,
+            endurance_s=self.uav.endurance_s, needed_endurance_s=needed_s, reach_m=reach_m, centre_enu=centre,
+            centre_within_m=within_m)
 
     def _take(self, a: Point, b: Point) -> None:
         length = math.dist(a, b)
@@ -115,6 +129,33 @@ class _SortieBuilder:
         if self.pieces:
             self.sorties.append(self.pieces)
         self._new()
+
+
+def _way_out(builder: _SortieBuilder, starts: np.ndarray, ends: np.ndarray, altitude_m: float,
+             reserve_fraction: float) -> tuple[float, float, Point, float]:
+    """What would work when a leg is out of reach, for :class:`~groundstation.errors.UnreachableError`:
+    (``needed_endurance_s``, ``reach_m``, ``centre_enu``, ``centre_within_m``).
+
+    ``needed_endurance_s`` lets a fresh sortie fly to the farthest leg end, spray a full payload (or the
+    longest leg) from there and fly back, bounded as :meth:`_SortieBuilder._time_home_s` bounds it (stop
+    at every corner, the way home at most the farthest distance plus that piece), so every leg gets a
+    piece; same reserve fraction and climb. ``reach_m`` is how far from the launch point such a sortie
+    gets within today's budget; ``centre_within_m`` how far from the legs' centre ``centre_enu`` a launch
+    point may be for every leg end to be within that reach (< 0: no launch point reaches them all).
+    """
+    t = builder._t
+    ends_xy = np.vstack([starts, ends])
+    far_m = float(np.hypot(*(ends_xy - builder.launch).T).max())
+    longest_m = float(np.hypot(*(ends - starts).T).max())
+    piece_m = min(builder.payload_kg / builder.kg_per_m, longest_m) if builder.kg_per_m > 0 else longest_m
+    needed_s = ((t(far_m) + t(piece_m) + t(far_m + piece_m) + vertical_time_s(builder.uav, altitude_m))
+                / (1.0 - reserve_fraction))
+    lo, hi = 0.0, builder.uav.cruise_speed_mps * builder.budget_s
+    for _ in range(60):  # bisection: the reach is where the round trip with that piece just fits
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if t(mid) + t(piece_m) + t(mid + piece_m) <= builder.budget_s else (lo, mid)
+    centre = (ends_xy.min(axis=0) + ends_xy.max(axis=0)) / 2.0
+    return needed_s, lo, (float(centre[0]), float(centre[1])), lo - float(np.hypot(*(ends_xy - centre).T).max())
 
 
 def split_sorties(starts: np.ndarray, ends: np.ndarray, launch_enu: tuple[float, float], uav: VehicleProfile,
@@ -136,8 +177,10 @@ def split_sorties(starts: np.ndarray, ends: np.ndarray, launch_enu: tuple[float,
         raise PlanningError(f"{uav.vehicle_id}: endurance {uav.endurance_s:.0f} s leaves no flight time after "
                             "the reserve and the climb; lower the spray height or the reserve")
     launch = (float(launch_enu[0]), float(launch_enu[1]))
+    starts, ends = np.asarray(starts, float).reshape(-1, 2), np.asarray(ends, float).reshape(-1, 2)
     builder = _SortieBuilder(launch, uav, budget_s, uav.payload_kg, product_kg_per_m(params))
-    for a, b in zip(np.asarray(starts, float).tolist(), np.asarray(ends, float).tolist()):
+    builder.context = (starts, ends, params.spray_height_m, reserve_fraction)
+    for a, b in zip(starts.tolist(), ends.tolist()):
         builder.add(tuple(a), tuple(b))
     builder.close()
     return builder.sorties
