@@ -51,8 +51,8 @@ DESCRIPTION = ("Plan the UAV spray coverage and the ASV border loop of a slick a
                "in one file, for inspection and QGroundControl: PX4 flies it only up to the first RTL, where it "
                "lands and disarms), DIR/sorties/NN.plan (one per sortie: upload and fly these one by one), "
                "DIR/asv.waypoints (QGC WPL 110), DIR/plan.geojson + plan.kml (WGS84), DIR/report.json "
-               "(parameters, the WGS84 launch points used, metrics per vehicle) and DIR/plan.png. Options marked "
-               "'profile' default to the --vehicles file (STORK I / ROAZ II).")
+               "(parameters, the WGS84 launch points used, metrics per vehicle) and DIR/plan.png (not with "
+               "--no-figure). Options marked 'profile' default to the --vehicles file (STORK I / ROAZ II).")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -71,6 +71,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(docs/drift.md); plan.geojson and plan.png keep the slick and the plan as seen"))
     p.add_argument("--vehicles", type=Path, default=None, metavar="JSON",
                    help="vehicle/camera profile file; the options above override it (default: missions/vehicles.json)")
+    p.add_argument("--no-figure", action="store_true",
+                   help="do not draw DIR/plan.png (drawing it is about half the time on a big plan)")
     p.add_argument("--compare", action="store_true",
                    help="also run ASV methods I, II, III and offset and print the thesis' table 5.1")
     p.set_defaults(func=run)
@@ -393,7 +395,9 @@ def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: V
         warnings.warn(str(w.message), stacklevel=1)
     files["geojson"] = str(write_geojson(plan, out / "plan.geojson"))
     files["kml"] = str(write_kml(plan, out / "plan.kml"))
-    files["figure"] = str(plan_figure(plan, out / "plan.png"))
+    no_figure = getattr(args, "no_figure", False)
+    if not no_figure:
+        files["figure"] = str(plan_figure(plan, out / "plan.png"))
     compare = _compare(spill, asv, border, asv_start) if args.compare else None
     report = build_report(plan, args, uav, asv, files, messages, compare)
     report["launch_points"] = jsonable(points)
@@ -404,7 +408,8 @@ def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: V
     for line in [uav_summary(u) for u in plan.uav] + [asv_summary(a) for a in plan.asv]:
         print(line)
     print(f"wrote {out}/: uav.plan, sorties/ ({len(files['sorties'])} files), "
-          f"{'asv.waypoints, ' if plan.asv else ''}plan.geojson, plan.kml, report.json, plan.png")
+          f"{'asv.waypoints, ' if plan.asv else ''}plan.geojson, plan.kml, report.json"
+          f"{'' if no_figure else ', plan.png'}")
     if moves:
         print(moves_line(moves, drift.speed_mps, drift.bearing_deg))
     if compare is not None:
