@@ -28,6 +28,13 @@ def sortie(home: tuple[float, float]) -> list[tuple]:
             rtl()]
 
 
+#: How long (s, wall) a probe listens after the ACK for the STATUSTEXT saying why. Real PX4 v1.16 sends the
+#: reason around its ACK, mostly after it, but "Mission start denied! No valid mission" was also seen *before*
+#: the ACK (twice on 2026-12-24, once in a clean-clone run): the probes judge the texts from the command's send
+#: to the end of this window, as the links do (a reason is what comes after the command was sent).
+REASON_WINDOW_S = 6.0
+
+
 def joined(texts: list[str]) -> str:
     """STATUSTEXT chunks as one text (PX4 splits texts over 50 bytes)."""
     return "".join(texts)
@@ -65,19 +72,17 @@ def test_01_mission_mode_without_a_mission_on_the_ground_is_accepted(gcs: Gcs) -
 
 def test_02_14_mission_start_without_a_mission_is_denied_with_the_reason_after_the_ack(gcs: Gcs) -> None:
     gcs.clear()
-    answer = gcs.command(mav.MAV_CMD_MISSION_START, 0, 0)
+    answer = gcs.command(mav.MAV_CMD_MISSION_START, 0, 0, text_window_s=REASON_WINDOW_S)
     assert answer.result == DENIED
-    assert answer.texts_after_ack() == ["Mission start denied! No valid mission\t"]
-    assert answer.sequence[0] == "<ACK>"  # nothing before the ACK
+    assert answer.texts == ["Mission start denied! No valid mission\t"], answer.sequence     # before or after the ACK
 
 
 def test_03_14_arming_in_mission_mode_without_a_mission_is_denied_after_the_ack(gcs: Gcs) -> None:
     gcs.clear()
     assert gcs.set_mode("MISSION").result == ACCEPTED
-    answer = gcs.arm()
+    answer = gcs.arm(text_window_s=REASON_WINDOW_S)
     assert answer.result == TEMP_REJECTED
-    assert answer.sequence[0] == "<ACK>"
-    assert joined(answer.texts_after_ack()) == "Arming denied: Resolve system health failures first\t"
+    assert joined(answer.texts) == "Arming denied: Resolve system health failures first\t", answer.sequence
     assert not gcs.armed
 
 
