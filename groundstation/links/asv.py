@@ -115,6 +115,12 @@ class AsvLink:
         return {**counts, "spoofed": self.binding.spoofed}
 
     @property
+    def last_heartbeat(self) -> float:
+        """When (``time.monotonic()``) the boat's last HEARTBEAT came, 0.0 before the first: its mode and arming
+        are only as fresh as this (the other telemetry comes more often)."""
+        return self._last_heartbeat
+
+    @property
     def signing_timestamp(self) -> int:
         return int(self._endpoint.mav.signing.timestamp) if self._endpoint else 0
 

@@ -123,7 +123,8 @@ class Commander:
                                       f"it took effect ({shows})", vehicle_id=handle.vehicle_id)
             return took
         handle.run = handle.run if command != "start" else None
-        if handle.last_seen and time.monotonic() - handle.last_seen > TRUTH_WAIT_S:
+        heard_at = handle.mode_heard_at()
+        if heard_at and time.monotonic() - heard_at > TRUTH_WAIT_S:
             verdict = "no telemetry came since, so whether it took effect is unknown; the last state heard was"
         else:
             verdict = "its telemetry since shows it did not take effect:"
@@ -142,8 +143,9 @@ class Commander:
             s = handle.state
             if s is not None and shows_effect(command, s, count):
                 break
-            # "did not take effect" only from telemetry heard since the command; none: wait longer for some
-            heard = handle.last_seen >= asked
+            # "did not take effect" only from a mode and arming heard since the command (a HEARTBEAT where the link
+            # says: at 50 % loss positions kept coming while no heartbeat did for 5 s); none: wait longer for one
+            heard = handle.mode_heard_at() >= asked
             if time.monotonic() >= (deadline if heard else asked + TRUTH_WAIT_MAX_S):
                 return None
             await asyncio.sleep(0.2)

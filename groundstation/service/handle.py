@@ -65,6 +65,12 @@ class VehicleHandle:
     def vehicle_id(self) -> str:
         return self.config.vehicle_id
 
+    def mode_heard_at(self) -> float:
+        """When the vehicle's mode and arming were last heard: its link's last HEARTBEAT where the link says
+        (the ASV link; a position report refreshes the state but not those), else its last telemetry."""
+        heartbeat = getattr(self.link, "last_heartbeat", None)
+        return float(heartbeat) if isinstance(heartbeat, (int, float)) and heartbeat > 0 else self.last_seen
+
     def to_api(self, now: float) -> dict[str, Any]:
         base = state_to_json(self.state) if self.state else {"vehicle_id": self.vehicle_id, "kind": self.config.kind}
         base.update(link=self.status.value, last_seen_s=(now - self.last_seen) if self.last_seen else None,
