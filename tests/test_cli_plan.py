@@ -174,7 +174,6 @@ def _write(path: Path, text: str) -> Path:
     ("nan", [], "NaN"),
     ("range", [], "out of range"),
     ("absurd", [], "larger than"),
-    ("good", ["--swath-width-m", "1000"], "wider than the whole slick"),
     ("good", ["--border-offset-m", "0"], "border.offset"),
     ("good", ["--border-offset-m", "-5"], "border.offset"),
     ("good", ["--payload-kg", "0"], "--payload-kg must be a positive"),

@@ -13,7 +13,7 @@ from gallery import gallery
 from shapely import affinity
 from shapely.geometry import MultiPolygon, Polygon, box
 
-from groundstation.errors import GeometryError, InputError, PlanningError
+from groundstation.errors import GeometryError, InputError
 from groundstation.io.spill import read_spill
 from groundstation.model import STORK_I, CoverageParams, Spill
 from groundstation.geo import leixoes
@@ -151,12 +151,21 @@ def _nan_triangle() -> Polygon:
     (_nan_triangle, 8.0, GeometryError, "NaN"),
     (lambda: box(0, 0, 100, 100), 0.0, InputError, "positive"),
     (lambda: box(0, 0, 100, 100), math.nan, InputError, "positive"),
-    (lambda: box(0, 0, 2, 3), 8.0, PlanningError, "wider than the whole slick"),
-], ids=["empty", "bowtie", "nan", "zero-swath", "nan-swath", "tiny"])
+], ids=["empty", "bowtie", "nan", "zero-swath", "nan-swath"])
 @pytest.mark.filterwarnings("ignore:invalid value encountered")
 def test_bad_inputs_say_what_is_wrong(make: Callable[[], Polygon], swath: float, error: type, words: str) -> None:
     with pytest.raises(error, match=words):
         check_coverage_inputs(make(), swath)
+
+
+@pytest.mark.parametrize("method", ["boustrophedon", "layers"])
+def test_a_slick_narrower_than_the_swath_gets_one_pass(method: str) -> None:
+    """7.99 m across, tilted, under an 8.16 m swath: one pass covers it (it used to be refused)."""
+    geom = affinity.rotate(Polygon([(0, 0), (7.99, 0), (7.0, 3.0), (1.0, 3.5)]), 33.0, origin=(0, 0))
+    plan = plan_coverage(spill_of(geom), STORK_I, CoverageParams(method=method), launch_below(geom))
+    assert len(plan.spray_legs) == 1 and len(plan.sorties) == 1
+    swath = shapely.buffer(plan.spray_legs[0], plan.swath_width_m / 2, cap_style="flat")
+    assert geom.difference(swath).area <= 0.01 * geom.area  # measured here, not taken from the plan's metrics
 
 
 def test_unknown_method_is_refused() -> None:
@@ -171,7 +180,7 @@ def test_unknown_method_is_refused() -> None:
 REACH_M = math.hypot(L / 2, LEAD_FRACTION * L) + 0.05  # + the chord error of shapely's round buffer
 
 
-@pytest.mark.parametrize("name", sorted(set(gallery()) - {"tiny"}))
+@pytest.mark.parametrize("name", sorted(gallery()))
 def test_gallery_coverage_and_no_spray_over_open_water(name: str) -> None:
     geom = gallery()[name]
     launch = tuple(np.array(geom.centroid.coords)[0]) if name == "large" else launch_below(geom)
