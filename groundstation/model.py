@@ -199,6 +199,12 @@ class CoverageParams:
     #: Fraction of the oil area the boustrophedon must cover; below 1 its legs may stop short
     #: of the slick's extent where the strip beyond only sprays slivers (shorter route).
     coverage_target: float = 1.0
+    #: Where each sortie launches: ``fixed`` = every sortie from the one launch point (a sortie out of
+    #: reach is refused); ``vessel`` = from a support vessel that moves, between sorties, to the point
+    #: nearest the next sortie's work at ``vessel_margin_m`` from the oil (into the oil only where that is
+    #: out of reach); ``auto`` = fixed when it reaches all of the slick, else vessel.
+    launch: Literal["fixed", "vessel", "auto"] = "fixed"
+    vessel_margin_m: float = 50.0
 
     @property
     def swath_m(self) -> float:
@@ -210,12 +216,17 @@ class CoverageParams:
 
 @dataclass(frozen=True)
 class Sortie:
-    """One flight from launch and back: its waypoints in flight order (launch and RTL excluded)."""
+    """One flight from launch and back: its waypoints in flight order (launch and RTL excluded).
+
+    ``launch_enu`` is where this sortie takes off and lands when it is not the UAV's launch point
+    (a support vessel's station, :attr:`CoverageParams.launch`); None = the UAV's launch point.
+    """
 
     waypoints: tuple[Waypoint, ...]
     product_kg: float
     duration_s: float
     length_m: float
+    launch_enu: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)

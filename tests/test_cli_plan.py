@@ -219,7 +219,8 @@ def test_self_intersection_is_repaired_with_a_warning_line(tmp_path: Path) -> No
 def test_real_nesdis_shapefile_plans(tmp_path: Path) -> None:
     shp = shared_path("data", "slicks", "noaa-nesdis", "20190417_2351.shp")
     # the slick is 8 km long: STORK I's 25 min cannot reach its far end from a vessel 150 m south
-    result = groundstation("plan", str(shp), "--out", str(tmp_path), "--swath-width-m", "30", "--no-asv")
+    result = groundstation("plan", str(shp), "--out", str(tmp_path), "--swath-width-m", "30", "--no-asv",
+                           "--launch", "fixed")
     assert result.returncode == 2 and "endurance" in result.stderr
     result = groundstation("plan", str(shp), "--out", str(tmp_path), "--swath-width-m", "30", "--no-asv",
                            "--endurance-min", "90", "--uav-speed-mps", "10", "--payload-kg", "100")

@@ -30,15 +30,17 @@ def _long_slick(tmp_path: Path) -> Path:
 
 def test_an_out_of_reach_slick_says_where_in_degrees_and_the_endurance_that_plans_it(tmp_path: Path) -> None:
     spill = _long_slick(tmp_path)
-    refused = groundstation("plan", str(spill), "--out", str(tmp_path / "a"), "--no-asv", "--no-figure")
+    refused = groundstation("plan", str(spill), "--out", str(tmp_path / "a"), "--no-asv", "--no-figure",
+                            "--launch", "fixed")
     assert refused.returncode == 2, refused.stderr
     lines = refused.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in refused.stderr, refused.stderr
     assert re.search(r"^error: the UAV cannot reach the slick at 41\.\d{5},-8\.\d{5} \(lat,lon\), \d+\.\d\d km from "
                      r"its launch point 41\.\d{5},-8\.\d{5}, and come back within its endurance \(25 min", lines[0])
     minutes = re.search(r"a UAV with (\d+) min endurance", lines[0])[1]
+    assert "or launch each sortie from a support vessel near its work" in lines[0]
     planned = groundstation("plan", str(spill), "--out", str(tmp_path / "b"), "--no-asv", "--no-figure",
-                            "--endurance-min", minutes)
+                            "--endurance-min", minutes, "--launch", "fixed")
     assert planned.returncode == 0, planned.stderr
     assert json.loads((tmp_path / "b" / "report.json").read_text())["uav"][0]["metrics"]["coverage"] >= 0.99
 

@@ -101,6 +101,16 @@ def _uav_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--uav-home", type=latlon, default=None, metavar="LAT,LON",
                    help=f"UAV launch/refill point (default: {DEFAULT_STANDOFF_M:.0f} m south of the slick's "
                         "southern edge, on its centroid's meridian)")
+    g.add_argument("--launch", choices=("auto", "fixed", "vessel"), default="auto",
+                   help="where each sortie launches: fixed = every sortie from --uav-home (a slick partly out of "
+                        "reach is refused, saying what would reach it); vessel = from a support vessel that starts "
+                        "at --uav-home and moves, between sorties, to the point --vessel-margin-m from the oil "
+                        "nearest the next sortie's work (when that is 500 m closer); auto = fixed when it reaches "
+                        "all of the slick, else vessel")
+    g.add_argument("--vessel-margin-m", type=float, default=50.0,
+                   help="--launch vessel: how far from the oil the vessel waits")
+    g.add_argument("--vessel-speed-mps", type=float, default=4.0,
+                   help="--launch vessel: the support vessel's speed (its moves overlap the refills)")
     g.add_argument("--takeoff-alt-m", type=float, default=None,
                    help="add a NAV_TAKEOFF to this height at the start of each sortie (PX4 climbs by itself)")
 
@@ -156,10 +166,12 @@ def check_arguments(args: argparse.Namespace) -> None:
     """One clear line for every impossible parameter."""
     for name in ("spray_height_m", "nozzle_half_angle_deg", "swath_width_m", "application_rate_kg_per_ha",
                  "payload_kg", "endurance_min", "uav_speed_mps", "border_offset_m", "asv_spacing_m",
-                 "asv_speed_mps", "takeoff_alt_m"):
+                 "asv_speed_mps", "takeoff_alt_m", "vessel_speed_mps"):
         _positive("--" + name.replace("_", "-"), getattr(args, name))
     if args.nozzle_half_angle_deg >= 90.0:
         raise InputError(f"--nozzle-half-angle-deg {args.nozzle_half_angle_deg} must be below 90 degrees")
+    if not (math.isfinite(args.vessel_margin_m) and args.vessel_margin_m >= 0):
+        raise InputError(f"--vessel-margin-m {args.vessel_margin_m} must be >= 0 metres")
     if args.tangential_force < 0:
         raise InputError(f"--tangential-force {args.tangential_force} must be >= 0")
     from groundstation.planning.missions import px4_sprayer_problem
@@ -223,7 +235,8 @@ def _params(args: argparse.Namespace, asv: VehicleProfile) -> tuple[CoveragePara
     coverage = CoverageParams(spray_height_m=args.spray_height_m, nozzle_half_angle_deg=args.nozzle_half_angle_deg,
                               swath_width_m=args.swath_width_m, method=args.uav_method,
                               application_rate_kg_per_ha=args.application_rate_kg_per_ha,
-                              coverage_target=args.coverage_target)
+                              coverage_target=args.coverage_target, launch=args.launch,
+                              vessel_margin_m=args.vessel_margin_m)
     # moved with the drift, the ASV's waypoints come closer: plan them far enough apart
     spacing = drift_spacing_m(asv.min_wp_spacing_m, _drift(args), asv)
     border = BorderParams(border_offset_m=args.border_offset_m, spacing_m=spacing,

@@ -96,8 +96,17 @@ def uav_mission(plan: CoveragePlan, frame: LocalFrame, home: GeoPoint,
     sorties = _select_sorties(plan.sorties, sortie, plan.vehicle_id)
     items: list[MissionItem] = []
     for one in sorties:
-        items.extend(_sortie_items(one, frame, home, config, takeoff_alt_m, alt_m))
-    return Mission(vehicle_id=plan.vehicle_id, kind="uav", home=home, items=tuple(items))
+        items.extend(_sortie_items(one, frame, sortie_home(one, frame, home), config, takeoff_alt_m, alt_m))
+    return Mission(vehicle_id=plan.vehicle_id, kind="uav", home=sortie_home(sorties[0], frame, home),
+                   items=tuple(items))
+
+
+def sortie_home(sortie: Sortie, frame: LocalFrame, home: GeoPoint) -> GeoPoint:
+    """Where the sortie launches and lands: ``home``, or its own launch point (a support vessel's station)."""
+    if sortie.launch_enu is None:
+        return home
+    lon, lat = frame.to_wgs84(*sortie.launch_enu)
+    return GeoPoint(float(lat), float(lon), home.alt_m)
 
 
 def _select_sorties(sorties: Sequence[Sortie], index: int | None, vehicle_id: str) -> Sequence[Sortie]:

@@ -28,8 +28,8 @@ from groundstation.model import BorderParams, CoveragePlan, CoverageParams, Plan
 from groundstation.planning.border import plan_asv_team
 from groundstation.planning.coverage.boustrophedon import boustrophedon_legs
 from groundstation.planning.coverage.plan import plan_coverage, plan_from_legs
-from groundstation.planning.coverage.sorties import (ENDURANCE_RESERVE_FRACTION, flight_budget_s, product_kg_per_m,
-                                                     sortie_pieces, split_sorties, vertical_time_s)
+from groundstation.planning.coverage.sorties import (ENDURANCE_RESERVE_FRACTION, check_work_size, flight_budget_s,
+                                                     product_kg_per_m, sortie_pieces, split_sorties, vertical_time_s)
 from groundstation.planning.coverage.swaths import band_edges, band_legs, sweep_rotation
 from groundstation.planning.metrics import as_multipolygon
 
@@ -131,6 +131,7 @@ def plan_operation(spill: Spill, uavs: Sequence[VehicleProfile], asvs: Sequence[
     ``simplify_m`` plans on the outline simplified by that tolerance (see :func:`simplified`);
     the plan keeps the spill as given, the vehicles' metrics are then against the simplified one.
     """
+    check_work_size(float(spill.geometry.area), list(uavs), coverage)
     work = simplified(spill, simplify_m)
     try:
         uav_plans = plan_uav_team(work, uavs, coverage, uav_launches_enu)
@@ -156,6 +157,7 @@ def in_degrees(exc: UnreachableError, frame: LocalFrame) -> UnreachableError:
     where = (f", or launch closer: within {math.floor(exc.centre_within_m / 10) / 100:.2f} km of "
              f"{latlon(exc.centre_enu)} (the middle of its spray legs) to reach all of it" if exc.centre_within_m >= 10
              else "; no launch closer to the slick reaches all of it at this endurance")
+    where += "; or launch each sortie from a support vessel near its work (launch 'vessel')"
     message = (f"the UAV cannot reach the slick at {latlon(exc.point_enu)} (lat,lon), {exc.distance_m / 1000:.2f} km "
                f"from its launch point {latlon(exc.launch_enu)}, and come back within its endurance "
                f"({exc.endurance_s / 60:.0f} min, reserve included): a UAV with {minutes} min endurance (same reserve "

@@ -48,7 +48,8 @@ def test_an_unreachable_slick_is_refused_in_degrees_with_an_endurance_that_works
     plan = _plan(LONG, dataclasses.replace(STORK_I, endurance_s=minutes * 60.0))
     assert plan.uav[0].metrics["coverage"] >= 0.99 and len(plan.uav[0].sorties) > 1
     where = re.search(r", or launch closer: within (\d+\.\d\d) km of (-?\d+\.\d{5}),(-?\d+\.\d{5}) \(the middle of its "
-                      r"spray legs\) to reach all of it$", message)
+                      r"spray legs\) to reach all of it; or launch each sortie from a support vessel near its work "
+                      r"\(launch 'vessel'\)$", message)
     assert where, message
     east, north = FRAME.to_enu(float(where[3]), float(where[2]))
     assert math.dist((float(east), float(north)), (0.0, 1500.0)) < 30.0  # the middle of the 3 km slick
@@ -61,7 +62,8 @@ def test_an_unreachable_slick_is_refused_in_degrees_with_an_endurance_that_works
 
 def test_a_slick_no_launch_point_reaches_says_so() -> None:
     longer = Spill(geometry=as_multipolygon(box(-20.0, 0.0, 20.0, 6000.0)), frame=FRAME, name="longer")
-    with pytest.raises(UnreachableError, match="; no launch closer to the slick reaches all of it at this endurance$"):
+    with pytest.raises(UnreachableError, match="; no launch closer to the slick reaches all of it at this endurance; "
+                                              "or launch each sortie from a support vessel"):
         _plan(longer)
 
 

@@ -20,7 +20,7 @@ from groundstation.planning.coverage.boustrophedon import boustrophedon_candidat
 from groundstation.planning.coverage.layers import layers_legs
 from groundstation.planning.coverage.legs import SprayLegs
 from groundstation.planning.coverage.sorties import (ENDURANCE_RESERVE_FRACTION, Legs, product_kg_per_m,
-                                                     sortie_pieces, split_sorties, vertical_time_s)
+                                                     sortie_pieces, vertical_time_s)
 from groundstation.planning.coverage.swaths import swath_union
 from groundstation.planning.metrics import (as_multipolygon, coverage_metrics, leg_lengths_m, leg_times_s,
                                             spray_footprints, sprayed_union)
@@ -39,27 +39,56 @@ def _sortie_waypoints(pieces: Legs, altitude_m: float) -> list[Waypoint]:
 
 
 def _sortie(pieces: Legs, waypoints: list[Waypoint], uav: VehicleProfile, params: CoverageParams,
-            duration_s: float, length_m: float) -> Sortie:
+            duration_s: float, length_m: float, launch: tuple[float, float] | None) -> Sortie:
     sprayed_m = sum(math.dist(a, b) for a, b in pieces)
     return Sortie(waypoints=tuple(waypoints), product_kg=product_kg_per_m(params) * sprayed_m,
-                  duration_s=duration_s + vertical_time_s(uav, params.spray_height_m), length_m=length_m)
+                  duration_s=duration_s + vertical_time_s(uav, params.spray_height_m), length_m=length_m,
+                  launch_enu=launch)
 
 
-def _per_sortie(values: np.ndarray, wp_counts: np.ndarray) -> np.ndarray:
-    """Sum per sortie of per-leg values of the whole flight launch -> sortie -> launch -> ..."""
-    return np.add.reduceat(values, np.concatenate([[0], np.cumsum(wp_counts + 1)[:-1]]))
+def _flight_path(waypoints: Sequence[Sequence[Waypoint]], launches: Sequence[tuple[float, float]],
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Whole flight launch -> sortie 1 -> launch -> ... and the sprayer state per leg.
 
-
-def _flight_path(waypoints: Sequence[Sequence[Waypoint]], launch: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Whole flight launch -> sortie 1 -> launch -> ... and the sprayer state per leg."""
-    home = (float(launch[0]), float(launch[1]))
-    xy: list[tuple[float, float]] = [home]
+    Where the launch moves between sorties (a vessel), the move is one more leg, not sprayed.
+    """
+    xy: list[tuple[float, float]] = []
     spray: list[bool] = []
-    for wps in waypoints:
+    for wps, home in zip(waypoints, launches):
+        if xy and xy[-1] != home:
+            xy.append(home)
+            spray.append(False)
+        elif not xy:
+            xy.append(home)
         xy.extend((w.east_m, w.north_m) for w in wps)
         xy.append(home)
         spray.extend([False] + [w.spray_on for w in wps])
-    return np.array(xy), np.asarray(spray, bool)
+    return np.array(xy, float).reshape(-1, 2), np.asarray(spray, bool)
+
+
+def _sortie_figures(wps: Sequence[Sequence[Waypoint]], launches: Sequence[tuple[float, float]],
+                    uav: VehicleProfile) -> tuple[list[float], list[float]]:
+    """Each sortie's flight time (no climb) and length, launch -> waypoints -> launch."""
+    times, lengths = [], []
+    for w, home in zip(wps, launches):
+        xy = np.array([home, *((p.east_m, p.north_m) for p in w), home], float)
+        times.append(float(leg_times_s(xy, uav.cruise_speed_mps, uav.accel_mps2).sum()))
+        lengths.append(float(leg_lengths_m(xy).sum()))
+    return times, lengths
+
+
+def _launch_metrics(launch: tuple[float, float], launches: Sequence[tuple[float, float]], oil: BaseGeometry,
+                    ) -> dict[str, object]:
+    """How the sorties launch: ``fixed``, or from a vessel (its stations, its straight-line moves, those in the oil)."""
+    moved = [p for p in launches if p != launch]
+    if not moved:
+        return {"launch": "fixed"}
+    stations = [launch, *launches]
+    hops = [math.dist(a, b) for a, b in zip(stations, stations[1:])]
+    distinct = {tuple(round(c, 3) for c in p) for p in launches}
+    in_oil = int(sum(shapely.contains_xy(oil, *p) for p in distinct))
+    return {"launch": "vessel", "vessel_stations": len(distinct), "vessel_moves": int(sum(h > 0 for h in hops)),
+            "vessel_transit_m": float(sum(hops)), "vessel_stations_in_oil": in_oil}
 
 
 def _legs_3d(pieces: Legs, altitude_m: float) -> tuple[LineString, ...]:
@@ -72,21 +101,22 @@ def _legs_3d(pieces: Legs, altitude_m: float) -> tuple[LineString, ...]:
 
 def plan_from_legs(oil: BaseGeometry, legs: SprayLegs, uav: VehicleProfile, params: CoverageParams,
                    launch_enu: tuple[float, float], reserve_fraction: float = ENDURANCE_RESERVE_FRACTION,
-                   pieces: list[Legs] | None = None) -> CoveragePlan:
+                   pieces: list[Legs] | None = None,
+                   launches: Sequence[tuple[float, float]] | None = None) -> CoveragePlan:
     """A CoveragePlan from ordered :class:`~groundstation.planning.coverage.SprayLegs`: sorties, swaths, metrics.
 
-    ``pieces`` may pass the sorties already cut by :func:`sortie_pieces`.
+    ``pieces`` (and their ``launches``) may pass the sorties already cut by :func:`sortie_pieces`.
     """
-    launch = np.asarray(launch_enu, float)
+    launch = (float(launch_enu[0]), float(launch_enu[1]))
     if pieces is None:
-        pieces = split_sorties(legs.starts, legs.ends, launch_enu, uav, params, reserve_fraction)
+        pieces, launches, _ = sortie_pieces(legs, uav, params, launch, reserve_fraction, oil)
+    elif launches is None:
+        launches = [launch] * len(pieces)
     wps = [_sortie_waypoints(p, params.spray_height_m) for p in pieces]
-    path_xy, spray_on = _flight_path(wps, launch)
-    counts = np.array([len(w) for w in wps])
-    durations = _per_sortie(leg_times_s(path_xy, uav.cruise_speed_mps, uav.accel_mps2), counts) if wps else []
-    lengths = _per_sortie(leg_lengths_m(path_xy), counts) if wps else []
-    sorties = tuple(_sortie(p, w, uav, params, float(t), float(d))
-                    for p, w, t, d in zip(pieces, wps, durations, lengths))
+    path_xy, spray_on = _flight_path(wps, launches)
+    durations, lengths = _sortie_figures(wps, launches, uav)
+    sorties = tuple(_sortie(p, w, uav, params, t, d, None if home == launch else home)
+                    for p, w, t, d, home in zip(pieces, wps, durations, lengths, launches))
     flat = [piece for p in pieces for piece in p]
     flat_xy = np.array([piece for p in pieces for piece in p], float).reshape(-1, 2, 2)
     sortie_of = np.repeat(np.arange(len(pieces)), [len(p) for p in pieces])
@@ -99,7 +129,10 @@ def plan_from_legs(oil: BaseGeometry, legs: SprayLegs, uav: VehicleProfile, para
                                climb_m=2.0 * params.spray_height_m * len(sorties), sprayed=sprayed)
     metrics.update(sorties=len(sorties), product_kg=float(sum(s.product_kg for s in sorties)),
                    spray_legs=len(flat), sweep_angle_deg=float(legs.sweep_angle_deg),
-                   endurance_reserve_fraction=reserve_fraction)
+                   endurance_reserve_fraction=reserve_fraction, **_launch_metrics(launch, launches, oil))
+    if sorties:  # each sortie from rest to rest at its launch (the UAV lands between); a vessel's moves not flown
+        metrics.update(mission_time_s=float(sum(s.duration_s for s in sorties)),
+                       path_length_m=float(sum(s.length_m for s in sorties)))
     alt = params.spray_height_m
     return CoveragePlan(
         vehicle_id=uav.vehicle_id, method=params.method, swath_width_m=params.swath_m,
@@ -124,6 +157,6 @@ def plan_coverage(spill: Spill, uav: VehicleProfile, params: CoverageParams,
     candidates = boustrophedon_candidates(spill.geometry, swath, launch_enu, uav, params.lead_m,
                                           params.sweep_angle_deg,
                                           coverage_target=params.coverage_target)
-    timed = [(sortie_pieces(legs, uav, params, launch_enu), legs) for _, legs in candidates]
-    (pieces, _), legs = min(timed, key=lambda c: c[0][1])
-    return plan_from_legs(spill.geometry, legs, uav, params, launch_enu, pieces=pieces)
+    timed = [(sortie_pieces(legs, uav, params, launch_enu, oil=spill.geometry), legs) for _, legs in candidates]
+    (pieces, launches, _), legs = min(timed, key=lambda c: c[0][2])
+    return plan_from_legs(spill.geometry, legs, uav, params, launch_enu, pieces=pieces, launches=launches)

@@ -1,13 +1,20 @@
 """Sorties (pure): ordered spray legs cut into flights from the launch point and back, within payload and endurance.
 
-A leg is split mid-way when the payload or the endurance (less a reserve) runs out on it.
+A leg is split mid-way when the payload or the endurance (less a reserve) runs out on it; the next sortie
+resumes at that point. With :attr:`~groundstation.model.CoverageParams.launch` ``vessel`` each sortie
+launches from a support vessel's station near its work (:func:`vessel_stations`), so a slick of any
+size is within reach.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
+import shapely
+from shapely.geometry import Point as ShapelyPoint
+from shapely.geometry.base import BaseGeometry
 
 from groundstation.errors import InputError, PlanningError, UnreachableError
 from groundstation.model import CoverageParams, VehicleProfile
@@ -19,6 +26,11 @@ from groundstation.planning.metrics import leg_times_s
 ENDURANCE_RESERVE_FRACTION = 0.2
 #: Pieces of a split leg shorter than this are not flown on their own (m).
 MIN_PIECE_M = 0.5
+#: The support vessel moves to launch a sortie when that brings the launch this much closer to its work (m).
+VESSEL_MOVE_GAIN_M = 500.0
+#: Most sorties one UAV's plan may hold: above it the plan is refused before any work (the sortie files, the
+#: figure and the service's records grow with it; a slick that big is planned in parts or by more UAVs).
+MAX_SORTIES_PER_UAV = 10_000
 #: Resolution of the split point along a leg when the endurance binds.
 SPLIT_SAMPLES = 257
 
@@ -53,12 +65,15 @@ class _SortieBuilder:
     """
 
     def __init__(self, launch: Point, uav: VehicleProfile, budget_s: float, payload_kg: float,
-                 kg_per_m: float) -> None:
+                 kg_per_m: float, station: Callable[[Point], Point] | None = None) -> None:
         self.launch, self.uav, self.budget_s = launch, uav, budget_s
         self.payload_kg, self.kg_per_m = payload_kg, kg_per_m
+        #: where a sortie whose work starts at a point launches (a vessel's station); None = always ``launch``
+        self.station = station
         #: every leg (starts, ends), the spray height and the reserve: what :func:`_way_out` needs for a refusal
         self.context: tuple[np.ndarray, np.ndarray, float, float] = (np.zeros((0, 2)), np.zeros((0, 2)), 0.0, 0.0)
         self.sorties: list[Legs] = []
+        self.launches: list[Point] = []
         self._new()
 
     def _new(self) -> None:
@@ -90,8 +105,22 @@ class _SortieBuilder:
         return (self.used_kg + self.kg_per_m * math.dist(a, b) <= self.payload_kg + 1e-9
                 and self._time_home_s(a, b) <= self.budget_s)
 
+    def _open(self, a: Point, b: Point) -> None:
+        """Launch a fresh sortie whose work starts with a->b: from where the vessel is, unless its station for a
+        is more than :data:`VESSEL_MOVE_GAIN_M` closer to a; from a itself (into the oil) where neither reaches.
+        Nothing without a station or once the sortie has work."""
+        if self.station is None or self.pieces:
+            return
+        here, there = self.launch, self.station(a)
+        order = [here, there] if math.dist(here, a) <= math.dist(there, a) + VESSEL_MOVE_GAIN_M else [there, here]
+        for spot in (*order, a):
+            self.launch = self.pos = spot
+            if self.fits(a, b) or self.largest_fraction(a, b) * math.dist(a, b) >= MIN_PIECE_M:
+                return
+
     def add(self, a: Point, b: Point) -> None:
         """Add leg a->b, closing sorties and splitting the leg as often as needed."""
+        self._open(a, b)
         while not self.fits(a, b):
             f = self.largest_fraction(a, b)
             if f * math.dist(a, b) >= MIN_PIECE_M:
@@ -101,6 +130,7 @@ class _SortieBuilder:
             elif not self.pieces:
                 raise self._unreachable(a)
             self.close()
+            self._open(a, b)
         self._take(a, b)
 
     def _unreachable(self, a: Point) -> UnreachableError:
@@ -128,6 +158,7 @@ class _SortieBuilder:
     def close(self) -> None:
         if self.pieces:
             self.sorties.append(self.pieces)
+            self.launches.append(self.launch)
         self._new()
 
 
@@ -158,6 +189,43 @@ def _way_out(builder: _SortieBuilder, starts: np.ndarray, ends: np.ndarray, alti
     return needed_s, lo, (float(centre[0]), float(centre[1])), lo - float(np.hypot(*(ends_xy - centre).T).max())
 
 
+def check_work_size(oil_m2: float, uavs: list[VehicleProfile], params: CoverageParams) -> None:
+    """Refuse, before any geometry, a slick whose product alone needs more than :data:`MAX_SORTIES_PER_UAV`
+    sorties per UAV (each UAV's payload over the dose on the whole area), saying what it needs."""
+    if not uavs or params.application_rate_kg_per_ha <= 0:
+        return
+    product_kg = oil_m2 / 10_000.0 * params.application_rate_kg_per_ha
+    load_kg = sum(max(u.payload_kg, 0.0) for u in uavs)
+    if load_kg <= 0:
+        return
+    rounds = product_kg / load_kg
+    if rounds > MAX_SORTIES_PER_UAV:
+        team = f"{len(uavs)} UAVs carrying {load_kg:g} kg a round" if len(uavs) > 1 else \
+            f"a UAV carrying {load_kg:g} kg"
+        raise PlanningError(
+            f"the slick ({oil_m2 / 1e6:,.1f} km2) needs {product_kg / 1000:,.1f} t of product at "
+            f"{params.application_rate_kg_per_ha:g} kg/ha: at least {math.ceil(rounds):,} sorties each for {team}, "
+            f"more than the {MAX_SORTIES_PER_UAV:,} one UAV's plan holds; plan it in parts (e.g. one polygon of "
+            f"the outline at a time) or with at least {math.ceil(rounds * len(uavs) / MAX_SORTIES_PER_UAV)} UAVs")
+
+
+def vessel_stations(oil: BaseGeometry, margin_m: float) -> Callable[[Point], Point]:
+    """Where a support vessel waits to launch a sortie whose work starts at a point: the nearest point
+    ``margin_m`` from the oil (the point itself when it is already that far from the oil)."""
+    zone = shapely.buffer(shapely.simplify(oil, 1.0), max(margin_m, 0.0), quad_segs=4)
+    edge = zone.boundary
+    shapely.prepare(zone)
+
+    def station(a: Point) -> Point:
+        p = ShapelyPoint(a)
+        if not zone.contains(p):
+            return a
+        q = shapely.get_coordinates(shapely.shortest_line(edge, p))[0]
+        return (float(q[0]), float(q[1]))
+
+    return station
+
+
 def split_sorties(starts: np.ndarray, ends: np.ndarray, launch_enu: tuple[float, float], uav: VehicleProfile,
                   params: CoverageParams, reserve_fraction: float = ENDURANCE_RESERVE_FRACTION) -> list[Legs]:
     """Cut ordered spray legs into sorties from ``launch_enu`` and back (list of (start, end) pieces each).
@@ -165,7 +233,16 @@ def split_sorties(starts: np.ndarray, ends: np.ndarray, launch_enu: tuple[float,
     Each sortie carries at most ``uav.payload_kg`` of product (``params.application_rate_kg_per_ha``
     over the sprayed strips) and flies within ``uav.endurance_s`` less ``reserve_fraction``
     and the climb/descent, bounded as if it stopped at every corner (so the real time is lower).
+    Every sortie launches from ``launch_enu`` (see :func:`split_sorties_from` for a moving launch).
     """
+    return split_sorties_from(starts, ends, launch_enu, uav, params, reserve_fraction)[0]
+
+
+def split_sorties_from(starts: np.ndarray, ends: np.ndarray, launch_enu: tuple[float, float], uav: VehicleProfile,
+                       params: CoverageParams, reserve_fraction: float = ENDURANCE_RESERVE_FRACTION,
+                       station: Callable[[Point], Point] | None = None) -> tuple[list[Legs], list[Point]]:
+    """:func:`split_sorties` and each sortie's launch point: ``launch_enu``, or with ``station`` (see
+    :func:`vessel_stations`) the station for the point where the sortie's work starts."""
     rate = params.application_rate_kg_per_ha
     if not (math.isfinite(rate) and rate >= 0):
         raise InputError(f"application rate {rate!r} kg/ha is not a number >= 0; give the product dose per hectare")
@@ -178,22 +255,35 @@ def split_sorties(starts: np.ndarray, ends: np.ndarray, launch_enu: tuple[float,
                             "the reserve and the climb; lower the spray height or the reserve")
     launch = (float(launch_enu[0]), float(launch_enu[1]))
     starts, ends = np.asarray(starts, float).reshape(-1, 2), np.asarray(ends, float).reshape(-1, 2)
-    builder = _SortieBuilder(launch, uav, budget_s, uav.payload_kg, product_kg_per_m(params))
+    builder = _SortieBuilder(launch, uav, budget_s, uav.payload_kg, product_kg_per_m(params), station)
     builder.context = (starts, ends, params.spray_height_m, reserve_fraction)
     for a, b in zip(starts.tolist(), ends.tolist()):
         builder.add(tuple(a), tuple(b))
     builder.close()
-    return builder.sorties
+    return builder.sorties, builder.launches
 
 
 def sortie_pieces(legs: SprayLegs, uav: VehicleProfile, params: CoverageParams, launch_enu: tuple[float, float],
-                  reserve_fraction: float = ENDURANCE_RESERVE_FRACTION) -> tuple[list[Legs], float]:
-    """Legs cut into sorties (:func:`split_sorties`) and the total flight time of those sorties.
+                  reserve_fraction: float = ENDURANCE_RESERVE_FRACTION, oil: BaseGeometry | None = None,
+                  ) -> tuple[list[Legs], list[Point], float]:
+    """Legs cut into sorties, each sortie's launch point and the total flight time of those sorties.
 
-    The time includes every climb and descent, not the refills on deck.
+    The launch follows ``params.launch``: ``fixed`` (every sortie from ``launch_enu``), ``vessel`` (from
+    :func:`vessel_stations` of ``oil``), ``auto`` (fixed unless part of the slick is out of its reach).
+    The time includes every climb and descent, not the refills on deck nor the vessel's moves.
     """
-    pieces = split_sorties(legs.starts, legs.ends, launch_enu, uav, params, reserve_fraction)
     launch = (float(launch_enu[0]), float(launch_enu[1]))
-    path = np.array([launch] + [pt for p in pieces for pt in [*(q for piece in p for q in piece), launch]])
-    time_s = float(leg_times_s(path, uav.cruise_speed_mps, uav.accel_mps2).sum())
-    return pieces, time_s + len(pieces) * vertical_time_s(uav, params.spray_height_m)
+    mode = params.launch
+    if mode not in ("fixed", "vessel", "auto"):
+        raise InputError(f"unknown launch {mode!r}; use 'fixed', 'vessel' or 'auto'")
+    station = vessel_stations(oil, params.vessel_margin_m) if mode == "vessel" and oil is not None else None
+    try:
+        pieces, launches = split_sorties_from(legs.starts, legs.ends, launch, uav, params, reserve_fraction, station)
+    except UnreachableError:
+        if mode != "auto" or oil is None:
+            raise
+        pieces, launches = split_sorties_from(legs.starts, legs.ends, launch, uav, params, reserve_fraction,
+                                              vessel_stations(oil, params.vessel_margin_m))
+    time_s = sum(float(leg_times_s(np.array([home, *(q for piece in p for q in piece), home]),
+                                   uav.cruise_speed_mps, uav.accel_mps2).sum()) for p, home in zip(pieces, launches))
+    return pieces, launches, time_s + len(pieces) * vertical_time_s(uav, params.spray_height_m)
