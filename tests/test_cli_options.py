@@ -24,8 +24,8 @@ def parse(*argv: str):
 
 
 @pytest.mark.parametrize(("argv", "dest", "value"), [
-    (["plan", SLICK, "--out", "o", "--uav-home", "-8.7,41.1"], "uav_home", (-8.7, 41.1)),
-    (["plan", SLICK, "--out", "o", "--asv-start", "-33.85,-151.2"], "asv_start", (-33.85, -151.2)),
+    (["plan", SLICK, "--out", "o", "--uav-home", "-8.7,41.1"], "uav_home", [(-8.7, 41.1)]),  # repeatable: a list
+    (["plan", SLICK, "--out", "o", "--asv-start", "-33.85,-151.2"], "asv_start", [(-33.85, -151.2)]),
     (["plan", SLICK, "--out", "o", "--drift-mps", "-0.05,0.02"], "drift_mps", (-0.05, 0.02)),
     (["plan", SLICK, "--out", "o", "--current-mps", "-.05,-1e-2"], "current_mps", (-0.05, -0.01)),
     (["plan", SLICK, "--out", "o", "--wind-mps", "-6,0"], "wind_mps", (-6.0, 0.0)),
@@ -43,12 +43,16 @@ def parse(*argv: str):
 ])
 def test_negative_values_are_taken_as_written(argv: list[str], dest: str, value: object) -> None:
     args = parse(*argv)
-    assert getattr(args, dest) == pytest.approx(value)
+    got = getattr(args, dest)
+    if isinstance(value, list):  # a repeatable option: one entry per use
+        assert len(got) == len(value) and all(g == pytest.approx(v) for g, v in zip(got, value))
+    else:
+        assert got == pytest.approx(value)
 
 
 def test_a_real_option_after_a_negative_value_is_still_an_option() -> None:
     args = parse("plan", SLICK, "--uav-home", "-8.7,41.1", "--out", "o", "--no-asv")
-    assert args.uav_home == (-8.7, 41.1) and args.no_asv and str(args.out) == "o"
+    assert args.uav_home == [(-8.7, 41.1)] and args.no_asv and str(args.out) == "o"
     with pytest.raises(SystemExit):  # an option with no value is still refused
         parse("plan", SLICK, "--out", "o", "--uav-home", "--no-asv")
 

@@ -31,9 +31,8 @@ if TYPE_CHECKING:  # the heavy modules are imported where they are used: `ground
                                      VehicleProfile)
     from groundstation.planning.drift import Drift
 
-#: PX4 keeps at most this many mission items; bigger missions go up sortie by sortie.
-PX4_MAX_ITEMS = 2000
-
+#: Most vehicles of a kind one plan takes.
+MAX_TEAM = 20
 
 # ----------------------------------------------------------------------------- arguments
 
@@ -73,6 +72,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="vehicle/camera profile file; the options above override it (default: missions/vehicles.json)")
     p.add_argument("--no-figure", action="store_true",
                    help="do not draw DIR/plan.png (drawing it is about half the time on a big plan)")
+    p.add_argument("--operating-hours-per-day", type=float, default=10.0, metavar="HOURS",
+                   help="the team's working day, for report.json's capacity (time to treat, hectares a day)")
     p.add_argument("--compare", action="store_true",
                    help="also run ASV methods I, II, III and offset and print the thesis' table 5.1")
     p.set_defaults(func=run)
@@ -98,9 +99,12 @@ def _uav_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--payload-kg", type=float, default=None, help="powder per sortie (profile: 4.9, STORK I)")
     g.add_argument("--endurance-min", type=float, default=None, help="flight time per sortie (profile: 25)")
     g.add_argument("--uav-speed-mps", type=float, default=None, help="cruise speed (profile: 5)")
-    g.add_argument("--uav-home", type=latlon, default=None, metavar="LAT,LON",
-                   help=f"UAV launch/refill point (default: {DEFAULT_STANDOFF_M:.0f} m south of the slick's "
-                        "southern edge, on its centroid's meridian)")
+    g.add_argument("--uavs", type=int, default=1, metavar="N",
+                   help="UAVs sharing the slick in contiguous parts of balanced work (files uav1.plan .. uavN.plan "
+                        "and sorties/uavK-NN.plan when N > 1)")
+    g.add_argument("--uav-home", type=latlon, action="append", default=None, metavar="LAT,LON",
+                   help=f"UAV launch/refill point, once per UAV (default: {DEFAULT_STANDOFF_M:.0f} m south of the "
+                        "slick's southern edge, on its centroid's meridian; several UAVs spread along that side)")
     g.add_argument("--launch", choices=("auto", "fixed", "vessel"), default="auto",
                    help="where each sortie launches: fixed = every sortie from --uav-home (a slick partly out of "
                         "reach is refused, saying what would reach it); vessel = from a support vessel that starts "
@@ -125,9 +129,13 @@ def _asv_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--sprinkler-servo", type=int, default=None, metavar="CHANNEL",
                    help="aim the sprinkler with DO_SET_SERVO on this channel at every waypoint")
     g.add_argument("--asv-speed-mps", type=float, default=None, help="ASV cruise speed (profile: 2)")
-    g.add_argument("--asv-start", type=latlon, default=None, metavar="LAT,LON",
-                   help="ASV start point (default: the UAV's default launch point, the support vessel)")
-    g.add_argument("--no-asv", action="store_true", help="plan the UAV only")
+    g.add_argument("--asvs", type=int, default=1, metavar="M",
+                   help="ASVs sharing the border loop in arcs with hand-over points (files asv1.waypoints .. "
+                        "asvM.waypoints when M > 1)")
+    g.add_argument("--asv-start", type=latlon, action="append", default=None, metavar="LAT,LON",
+                   help="ASV start point, once per ASV (default: the UAVs' default launch points, the support "
+                        "vessel)")
+    g.add_argument("--no-asv", action="store_true", help="plan the UAV only (--asvs 0)")
 
 
 def _drift_arguments(g: argparse._ArgumentGroup) -> None:
@@ -141,6 +149,8 @@ def _drift_arguments(g: argparse._ArgumentGroup) -> None:
     g.add_argument("--start-in-min", type=float, default=0.0, help="when the first sortie and the ASV start, from now")
     g.add_argument("--refill-min", type=float, default=10.0,
                    help="time on deck between UAV sorties (each later sortie is moved for that start)")
+    g.add_argument("--drift-limit-km", type=float, default=1.0,
+                   help="report.json's capacity says whether the team finishes before the slick moves this far")
 
 
 def _drift(args: argparse.Namespace) -> Drift:
@@ -166,10 +176,19 @@ def check_arguments(args: argparse.Namespace) -> None:
     """One clear line for every impossible parameter."""
     for name in ("spray_height_m", "nozzle_half_angle_deg", "swath_width_m", "application_rate_kg_per_ha",
                  "payload_kg", "endurance_min", "uav_speed_mps", "border_offset_m", "asv_spacing_m",
-                 "asv_speed_mps", "takeoff_alt_m", "vessel_speed_mps"):
+                 "asv_speed_mps", "takeoff_alt_m", "vessel_speed_mps", "drift_limit_km"):
         _positive("--" + name.replace("_", "-"), getattr(args, name))
     if args.nozzle_half_angle_deg >= 90.0:
         raise InputError(f"--nozzle-half-angle-deg {args.nozzle_half_angle_deg} must be below 90 degrees")
+    if not (math.isfinite(args.operating_hours_per_day) and 0 < args.operating_hours_per_day <= 24):
+        raise InputError(f"--operating-hours-per-day {args.operating_hours_per_day} must be in (0, 24]")
+    for flag, count, given in (("--uavs", args.uavs, args.uav_home), ("--asvs", args.asvs, args.asv_start)):
+        if not 0 < count <= MAX_TEAM:
+            raise InputError(f"{flag} {count} must be 1 to {MAX_TEAM}" + (" (--no-asv for none)" if flag == "--asvs"
+                                                                           else ""))
+        if given is not None and len(given) > count:
+            raise InputError(f"{len(given)} {'--uav-home' if flag == '--uavs' else '--asv-start'} points for "
+                             f"{flag} {count}; give at most one per vehicle")
     if not (math.isfinite(args.vessel_margin_m) and args.vessel_margin_m >= 0):
         raise InputError(f"--vessel-margin-m {args.vessel_margin_m} must be >= 0 metres")
     if args.tangential_force < 0:
@@ -204,11 +223,28 @@ def default_launch_enu(spill: Spill, standoff_m: float = DEFAULT_STANDOFF_M) -> 
     return float(spill.geometry.centroid.x), float(spill.geometry.bounds[1] - standoff_m)
 
 
+def default_launches_enu(spill: Spill, count: int, standoff_m: float = DEFAULT_STANDOFF_M) -> list[tuple[float, float]]:
+    """One launch point: :func:`default_launch_enu`; several: spread evenly along the slick's southern side."""
+    if count <= 1:
+        return [default_launch_enu(spill, standoff_m)][:count]
+    minx, miny, maxx, _ = spill.geometry.bounds
+    return [(float(minx + (k + 0.5) / count * (maxx - minx)), float(miny - standoff_m)) for k in range(count)]
+
+
 def _to_enu(frame: LocalFrame, latlon: tuple[float, float] | None, default: tuple[float, float]) -> tuple[float, float]:
     if latlon is None:
         return default
     east, north = frame.to_enu(latlon[1], latlon[0])
     return float(east), float(north)
+
+
+def _team(args: argparse.Namespace) -> tuple[list[VehicleProfile], list[VehicleProfile]]:
+    """The UAVs (uav1..uavN) and ASVs (asv1..asvM) of the plan, each from the profile with the options applied."""
+    uav, asv = _vehicles(args)
+    uavs = [uav] if args.uavs == 1 else [dataclasses.replace(uav, vehicle_id=f"uav{k + 1}") for k in range(args.uavs)]
+    asvs = [] if args.no_asv else ([asv] if args.asvs == 1 else
+                                   [dataclasses.replace(asv, vehicle_id=f"asv{k + 1}") for k in range(args.asvs)])
+    return uavs, asvs
 
 
 def _vehicles(args: argparse.Namespace) -> tuple[VehicleProfile, VehicleProfile]:
@@ -250,68 +286,6 @@ def _params(args: argparse.Namespace, asv: VehicleProfile) -> tuple[CoveragePara
 # ----------------------------------------------------------------------------- outputs
 
 
-def _write_uav_files(plan: Plan, out: Path, home: GeoPoint, args: argparse.Namespace,
-                     uav: VehicleProfile, drift: Drift, moves: list[dict[str, Any]]) -> dict[str, Any]:
-    from groundstation.io.qgc import write_qgc_plan
-    from groundstation.planning.missions import SprayerConfig, uav_mission, validate_mission
-
-    coverage = plan.uav[0]
-    sprayer = SprayerConfig(command=args.sprayer_command, servo_channel=args.sprayer_channel)
-    speed = uav.cruise_speed_mps
-    sorties: list[Mission] = []
-    start_s = args.start_in_min * 60.0
-    width = max(2, len(str(len(coverage.sorties))))
-    for k in range(len(coverage.sorties)):
-        one = uav_mission(coverage, plan.spill.frame, home, sprayer, sortie=k, takeoff_alt_m=args.takeoff_alt_m)
-        one = _moved(one, plan, drift, args.outline_age_min * 60.0 + start_s, uav,
-                     f"sorties/{k + 1:0{width}d}.plan", moves)
-        validate_mission(one, max_items=PX4_MAX_ITEMS, max_alt_m=uav.max_altitude_m)
-        sorties.append(one)
-        start_s += coverage.sorties[k].duration_s + args.refill_min * 60.0
-    full = dataclasses.replace(sorties[0], items=tuple(i for one in sorties for i in one.items))
-    validate_mission(full, max_items=10**9, max_alt_m=uav.max_altitude_m)
-    files = {"uav_plan": str(write_qgc_plan(full, out / "uav.plan", speed, speed)),
-             "sorties": [str(write_qgc_plan(one, out / "sorties" / f"{k + 1:0{width}d}.plan", speed, speed))
-                         for k, one in enumerate(sorties)]}
-    if len(full.items) > PX4_MAX_ITEMS:
-        warnings.warn(f"uav.plan has {len(full.items)} items, more than PX4 keeps ({PX4_MAX_ITEMS}); "
-                      "upload the sortie files one by one", stacklevel=2)
-    if len(sorties) > 1 and moves:
-        warnings.warn(f"sorties 2-{len(sorties)} are moved for the drift as if each starts "
-                      f"{args.refill_min:g} min after the previous one lands; plan again before a later sortie "
-                      "if it does not (the service moves each sortie at its upload)", stacklevel=2)
-    files["uav_items"] = len(full.items)
-    return files
-
-
-def _write_asv_file(plan: Plan, out: Path, start: GeoPoint, asv: VehicleProfile, border: BorderParams,
-                    args: argparse.Namespace, drift: Drift, moves: list[dict[str, Any]]) -> dict[str, Any]:
-    from groundstation.io.wpl import write_wpl
-    from groundstation.planning.missions import asv_mission, validate_mission
-
-    mission: Mission = asv_mission(plan.asv[0], plan.spill.frame, start, border.sprinkler_servo,
-                                   acceptance_radius_m=asv.acceptance_radius_m)
-    mission = _moved(mission, plan, drift, (args.outline_age_min + args.start_in_min) * 60.0, asv,
-                     "asv.waypoints", moves)
-    validate_mission(mission, min_spacing_m=asv.min_wp_spacing_m * 0.999)
-    return {"asv_waypoints": str(write_wpl(mission, out / "asv.waypoints")), "asv_items": len(mission.items)}
-
-
-def _moved(mission: Mission, plan: Plan, drift: Drift, elapsed: float, vehicle: VehicleProfile,
-           name: str, moves: list[dict[str, Any]]) -> Mission:
-    """The mission moved onto the slick as it will be when the vehicle starts, ``elapsed`` seconds after the
-    outline was seen (as it is without a drift); what moved is appended to ``moves``."""
-    from groundstation.planning.drift import compensate_mission
-
-    if drift.is_zero:
-        return mission
-    moved = compensate_mission(mission, plan.spill.frame, drift, elapsed, vehicle,
-                               min_spacing_m=vehicle.min_wp_spacing_m if vehicle.kind == "asv" else 0.0)
-    moves.append({"file": name, "elapsed_s": elapsed, "shift_first_m": moved.shift_m[0],
-                  "shift_last_m": moved.shift_m[-1], "last_eta_s": moved.eta_s[-1]})
-    return moved.mission
-
-
 def _loop_time_s(border: BorderPlan, asv: VehicleProfile) -> float:
     import numpy as np
 
@@ -332,22 +306,43 @@ def _compare(spill: Spill, asv: VehicleProfile, border: BorderParams, start_enu:
 
 
 def make_plan(spill: Spill, args: argparse.Namespace) -> tuple[Plan, VehicleProfile, VehicleProfile,
-                                                               tuple[float, float], tuple[float, float]]:
-    """Plan every vehicle from the parsed arguments."""
+                                                               list[tuple[float, float]], list[tuple[float, float]]]:
+    """Plan every vehicle from the parsed arguments (progress on stderr once it takes a while)."""
+    from groundstation.commands.progress_sink import stderr_progress
     from groundstation.planning.team import plan_operation
 
+    uavs, asvs = _team(args)
     uav, asv = _vehicles(args)
     coverage, border = _params(args, asv)
-    uav_home, asv_start = launch_enu(spill, args)
-    asvs = [] if args.no_asv else [asv]
-    plan = plan_operation(spill, [uav], asvs, coverage, border, [uav_home], [asv_start] if asvs else [])
-    return _with_asv_times(plan, asv), uav, asv, uav_home, asv_start
+    homes, starts = launch_enu(spill, args)
+    with stderr_progress():
+        plan = plan_operation(spill, uavs, asvs, coverage, border, homes, starts if asvs else [])
+    return _with_asv_times(plan, asv), uav, asv, homes, starts
 
 
-def launch_enu(spill: Spill, args: argparse.Namespace) -> tuple[tuple[float, float], tuple[float, float]]:
-    """The UAV's launch point and the ASV's start in the slick's frame: given, or the default south of it."""
-    launch = default_launch_enu(spill)
-    return _to_enu(spill.frame, args.uav_home, launch), _to_enu(spill.frame, args.asv_start, launch)
+def launch_enu(spill: Spill, args: argparse.Namespace) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """Each UAV's launch point and each ASV's start in the slick's frame: given, or the defaults south of it."""
+    n_uav, n_asv = getattr(args, "uavs", 1), 0 if args.no_asv else getattr(args, "asvs", 1)
+    homes = default_launches_enu(spill, n_uav)
+    starts = default_launches_enu(spill, max(n_asv, 1))
+    given_homes, given_starts = _given(args.uav_home), _given(args.asv_start)
+    homes = [_to_enu(spill.frame, given_homes[k] if k < len(given_homes) else None, homes[k]) for k in range(n_uav)]
+    starts = [_to_enu(spill.frame, given_starts[k] if k < len(given_starts) else None, starts[k])
+              for k in range(max(n_asv, 1))]
+    return homes, starts
+
+
+def _given(points: Any) -> list[tuple[float, float]]:
+    """``--uav-home`` / ``--asv-start`` as a list (repeated, once, or not given)."""
+    if points is None:
+        return []
+    return list(points) if isinstance(points, list) else [points]
+
+
+def _point_names(kind: str, count: int) -> list[str]:
+    """report.json's launch point keys: ``uav_home`` / ``asv_start`` for one, ``uav2_home``... for more."""
+    base, role = ("uav", "home") if kind == "uav" else ("asv", "start")
+    return [f"{base}_{role}" if k == 0 else f"{base}{k + 1}_{role}" for k in range(count)]
 
 
 def _with_asv_times(plan: Plan, asv: VehicleProfile) -> Plan:
@@ -363,13 +358,16 @@ def run(args: argparse.Namespace) -> int:
     check_arguments(args)
     spill, messages = _read_spill(args.spill)
     out = output_folder(args.out)
-    uav_home, asv_start = launch_enu(spill, args)
-    points = launch_points(spill, {"uav_home": args.uav_home, "asv_start": args.asv_start},
-                           {"uav_home": uav_home, "asv_start": asv_start})
-    _say_where(spill, args, {k: v for k, v in points.items() if k == "uav_home" or not args.no_asv}, messages)
-    plan, uav, asv, uav_home, asv_start = make_plan(spill, args)
+    homes, starts = launch_enu(spill, args)
+    given_homes, given_starts = _given(args.uav_home), _given(args.asv_start)
+    names = _point_names("uav", len(homes)) + _point_names("asv", len(starts))
+    given = {n: (given_homes + [None] * len(homes))[k] for k, n in enumerate(names[:len(homes)])}
+    given.update({n: (given_starts + [None] * len(starts))[k] for k, n in enumerate(names[len(homes):])})
+    points = launch_points(spill, given, dict(zip(names, homes + starts)))
+    _say_where(spill, args, {k: v for k, v in points.items() if k.startswith("uav") or not args.no_asv}, messages)
+    plan, uav, asv, homes, starts = make_plan(spill, args)
     try:
-        return _write_and_summarise(plan, args, out, uav, asv, uav_home, asv_start, points, messages)
+        return _write_and_summarise(plan, args, out, uav, asv, homes, starts, points, messages)
     except OSError as exc:
         raise write_error(Path(exc.filename or out), exc) from exc
 
@@ -386,11 +384,37 @@ def _say_where(spill: Spill, args: argparse.Namespace, points: dict[str, dict[st
         warnings.warn(message, stacklevel=2)
 
 
+def _write_files(plan: Plan, args: argparse.Namespace, out: Path, uav: VehicleProfile, asv: VehicleProfile,
+                 homes: list[tuple[float, float]], starts: list[tuple[float, float]], border: BorderParams,
+                 drift: Drift, moves: list[dict[str, Any]]) -> dict[str, Any]:
+    """Every vehicle's mission files, validated; report.json's ``files`` for them."""
+    from groundstation.commands.plan_files import merge_files, write_asv_file, write_uav_files
+
+    frame = plan.spill.frame
+    uav_files = [write_uav_files(plan, c, k, out, geopoint(frame, homes[k]), args, uav, drift, moves)
+                 for k, c in enumerate(plan.uav)]
+    asv_files = [write_asv_file(plan, b, k, out, geopoint(frame, starts[k]), asv, border, args, drift, moves)
+                 for k, b in enumerate(plan.asv)]
+    return {**merge_files(uav_files), **(merge_files(asv_files) if asv_files else {})}
+
+
+def _capacity(plan: Plan, args: argparse.Namespace, uav: VehicleProfile, homes: list[tuple[float, float]],
+              drift: Drift) -> Any:
+    from groundstation.planning.capacity import asv_work, team_capacity, uav_work
+
+    uavs = [uav_work(c, uav, args.refill_min * 60.0, args.vessel_speed_mps, homes[k])
+            for k, c in enumerate(plan.uav)]
+    return team_capacity(plan.spill.area_m2, uavs, [asv_work(b) for b in plan.asv], args.operating_hours_per_day,
+                         drift.speed_mps, args.drift_limit_km * 1000.0)
+
+
 def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: VehicleProfile, asv: VehicleProfile,
-                         uav_home: tuple[float, float], asv_start: tuple[float, float],
+                         homes: list[tuple[float, float]], starts: list[tuple[float, float]],
                          points: dict[str, dict[str, Any]], messages: list[str]) -> int:
+    from groundstation.commands.plan_report import centroid_latlon, vessel_lines
     from groundstation.io.geojson import write_geojson
     from groundstation.io.kml import write_kml
+    from groundstation.planning.capacity import capacity_line
     from groundstation.plots import asv_summary, plan_figure, uav_summary
 
     spill = plan.spill
@@ -399,10 +423,12 @@ def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: V
     moves: list[dict[str, Any]] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        files = _write_uav_files(plan, out, geopoint(spill.frame, uav_home), args, uav, drift, moves)
-        if plan.asv:
-            files.update(_write_asv_file(plan, out, geopoint(spill.frame, asv_start), asv, border, args, drift,
-                                         moves))
+        for line in vessel_lines(plan, args):
+            warnings.warn(line, stacklevel=1)
+        for vehicle_plan in [*plan.uav, *plan.asv]:
+            for line in vehicle_plan.metrics.get("warnings", ()):
+                warnings.warn(line, stacklevel=1)
+        files = _write_files(plan, args, out, uav, asv, homes, starts, border, drift, moves)
     for w in caught:
         messages.append(str(w.message))
         warnings.warn(str(w.message), stacklevel=1)
@@ -411,20 +437,31 @@ def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: V
     no_figure = getattr(args, "no_figure", False)
     if not no_figure:
         files["figure"] = str(plan_figure(plan, out / "plan.png"))
-    compare = _compare(spill, asv, border, asv_start) if args.compare else None
+    compare = _compare(spill, asv, border, starts[0]) if args.compare else None
+    capacity = _capacity(plan, args, uav, homes, drift)
     report = build_report(plan, args, uav, asv, files, messages, compare)
     report["launch_points"] = jsonable(points)
+    report["capacity"] = jsonable(capacity.to_dict())
     report["drift"] = jsonable({**drift.to_dict(), "outline_age_s": args.outline_age_min * 60.0,
                                 "start_in_s": args.start_in_min * 60.0, "refill_s": args.refill_min * 60.0,
                                 "asv_spacing_m": border.spacing_m, "missions": moves})
     (out / "report.json").write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
     for line in [uav_summary(u) for u in plan.uav] + [asv_summary(a) for a in plan.asv]:
         print(line)
-    print(f"wrote {out}/: uav.plan, sorties/ ({len(files['sorties'])} files), "
-          f"{'asv.waypoints, ' if plan.asv else ''}plan.geojson, plan.kml, report.json"
+    print(capacity_line(capacity, centroid_latlon(spill)))
+    print(f"wrote {out}/: {_written(plan, files)}, plan.geojson, plan.kml, report.json"
           f"{'' if no_figure else ', plan.png'}")
     if moves:
         print(moves_line(moves, drift.speed_mps, drift.bearing_deg))
     if compare is not None:
         print_compare(compare)
     return 0
+
+
+def _written(plan: Plan, files: dict[str, Any]) -> str:
+    """The mission files written, in short."""
+    from groundstation.commands.plan_files import asv_name, uav_names
+
+    uavs = ", ".join(uav_names(k, len(plan.uav))[0] for k in range(len(plan.uav)))
+    asvs = ", ".join(asv_name(k, len(plan.asv)) for k in range(len(plan.asv)))
+    return f"{uavs}, sorties/ ({len(files['sorties'])} files)" + (f", {asvs}" if asvs else "")

@@ -37,13 +37,20 @@ def centroid_latlon(spill: Spill) -> tuple[float, float]:
     return where.lat_deg, where.lon_deg
 
 
+def _what(name: str) -> str:
+    """"UAV launch/refill" / "ASV start" for a launch point key, numbered for a team (uav2_home: "UAV 2 ...")."""
+    number = name.split("_")[0][3:]
+    kind = "UAV" if name.startswith("uav") else "ASV"
+    return f"{kind}{' ' + number if number else ''} " + ("launch/refill" if kind == "UAV" else "start")
+
+
 def where_lines(spill: Spill, label: str, area_m2: float, points: dict[str, dict[str, Any]]) -> list[str]:
     """The slick (centroid in degrees, area, polygons) and the launch points used, one line each."""
     lat, lon = centroid_latlon(spill)
     lines = [f"slick: {label}, centroid {lat:.5f},{lon:.5f} (lat,lon), {area_m2 / 1e4:.2f} ha "
              f"({area_m2 / 1e6:.3f} km2), {len(spill.polygons)} polygon(s)"]
     for name, point in points.items():
-        what = "UAV launch/refill" if name == "uav_home" else "ASV start"
+        what = _what(name)
         source = point["source"].replace(" (default)", ", the default")
         away = f"{point['distance_m'] / 1000:,.2f} km from the slick" if point["distance_m"] > 0 else "inside the slick"
         lines.append(f"{what} {point['lat_deg']:.5f},{point['lon_deg']:.5f} ({source}): {away}")
@@ -57,7 +64,8 @@ def launch_warnings(spill: Spill, points: dict[str, dict[str, Any]]) -> list[str
     warnings: list[str] = []
     lat, lon = centroid_latlon(spill)
     for name, point in points.items():
-        flag, what = ("--uav-home", "UAV launch point") if name == "uav_home" else ("--asv-start", "ASV start")
+        flag, what = ("--uav-home", _what(name).replace("/refill", " point")) if name.startswith("uav") else \
+            ("--asv-start", _what(name))
         where = f"{point['lat_deg']:.5f},{point['lon_deg']:.5f}"
         if spill.geometry.covers(Point(point["east_m"], point["north_m"])):
             warnings.append(f"the {what} {where} is inside the slick: the vehicle would start in the oil; "
@@ -174,6 +182,26 @@ def _asv_report(border: BorderPlan) -> dict[str, Any]:
             "mission_time_s": border.metrics.get("mission_time_s"),
             "compute_time_s": border.compute_time_s, "metrics": border.metrics,
             "aim_deg": [w.aim_deg for w in border.waypoints]}
+
+
+def vessel_lines(plan: Plan, args: argparse.Namespace) -> list[str]:
+    """One warning per UAV whose sorties launch from a support vessel: how many stations, how far it moves."""
+    lines = []
+    for coverage in plan.uav:
+        m = coverage.metrics
+        if m.get("launch") != "vessel":
+            continue
+        why = ("part of the slick is out of its reach from its launch point, so " if args.launch == "auto" else "")
+        moves_km = m["vessel_transit_m"] / 1000.0
+        lines.append(
+            f"{coverage.vehicle_id}: {why}its {m['sorties']} sorties launch from a support vessel at "
+            f"{m['vessel_stations']} stations {args.vessel_margin_m:g} m from the oil"
+            + (f" ({m['vessel_stations_in_oil']} in the oil, where no edge station reaches)"
+               if m["vessel_stations_in_oil"] else "")
+            + f", {moves_km:,.1f} km of moves (straight lines, {moves_km / args.vessel_speed_mps / 3.6:,.1f} h at "
+            f"{args.vessel_speed_mps:g} m/s, during the refills); each sortie file takes off and lands at its "
+            "station" + ("; --launch fixed refuses instead" if args.launch == "auto" else ""))
+    return lines
 
 
 def print_compare(rows: list[dict]) -> None:

@@ -18,6 +18,7 @@ from shapely.geometry.base import BaseGeometry
 
 from groundstation.errors import InputError, PlanningError, UnreachableError
 from groundstation.model import CoverageParams, VehicleProfile
+from groundstation.planning import progress
 from groundstation.planning.coverage.legs import SprayLegs
 from groundstation.planning.metrics import leg_times_s
 
@@ -159,6 +160,8 @@ class _SortieBuilder:
         if self.pieces:
             self.sorties.append(self.pieces)
             self.launches.append(self.launch)
+            if len(self.sorties) % 50 == 0:
+                progress.report(f"{self.uav.vehicle_id} sorties", len(self.sorties))
         self._new()
 
 
