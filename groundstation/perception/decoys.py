@@ -26,22 +26,26 @@ def _shape(rings: Rings) -> tuple[float, float, float, float]:
     return solidity, rectangularity, 2.0 * max(net_area, 0.0) / max(perimeter, 1e-9), elongation
 
 
-def classify(blob: Blob, rings: Rings, params: DetectorParams, frame_area: float, oil_side: bool) -> tuple[str, str]:
-    """('slick', '') or (decoy kind, reason)."""
+def classify(blob: Blob, rings: Rings, params: DetectorParams, frame_area: float, oil_side: bool,
+             px_area_m2: float | None = None) -> tuple[str, str]:
+    """('slick', '') or (decoy kind, reason). ``px_area_m2``: sea area of one working pixel when the pose is
+    known; a region larger than ``vessel_max_area_m2`` is then never a vessel, however compact and dark."""
     frac = blob.area / frame_area
+    hull_sized = frac <= params.vessel_max_area_frac and (
+        px_area_m2 is None or blob.area * px_area_m2 <= params.vessel_max_area_m2)
     solidity, rect, width, elongation = _shape(rings)
     if not oil_side:
-        return _classify_bright_decoy(blob, params, frac, (solidity, rect, width, elongation))
+        return _classify_bright_decoy(blob, params, frac, (solidity, rect, width, elongation), hull_sized)
     if blob.saturated >= 0.2 and frac <= params.glint_max_area_frac * 4:
         return "glint", f"glint: small ({frac:.2%} of frame) and saturated ({blob.saturated:.0%} of pixels)"
     if params.foam_max_width_px is not None and width <= params.foam_max_width_px:
         kind = "thin" if oil_side else "foam"
         return kind, f"{kind}: thin/fragmented (mean width {width:.1f} px <= {params.foam_max_width_px})"
-    if (frac <= params.vessel_max_area_frac and solidity >= params.vessel_min_solidity
+    if (hull_sized and solidity >= params.vessel_min_solidity
             and abs(blob.peak) >= params.vessel_min_contrast):
         return "vessel", (f"vessel: compact ({frac:.2%} of frame), solid (solidity {solidity:.2f}, "
                           f"rectangularity {rect:.2f}), high contrast (peak {abs(blob.peak):.2f})")
-    if frac <= params.vessel_max_area_frac and blob.bright_in_hull(rings[0]) >= 0.08:
+    if hull_sized and blob.bright_in_hull(rings[0]) >= 0.08:
         return "vessel", (f"vessel: compact ({frac:.2%} of frame) hull around a bright superstructure "
                           f"({blob.bright_in_hull(rings[0]):.0%} of its convex hull)")
     if oil_side and blob.edge_step < params.min_edge_step * max(abs(blob.contrast), 1e-9):
@@ -51,7 +55,7 @@ def classify(blob: Blob, rings: Rings, params: DetectorParams, frame_area: float
 
 
 def _classify_bright_decoy(blob: Blob, params: DetectorParams, frac: float,
-                           shape: tuple[float, float, float, float]) -> tuple[str, str]:
+                           shape: tuple[float, float, float, float], hull_sized: bool) -> tuple[str, str]:
     """Opposite-polarity blobs (never oil): glint specks, foam streaks, white hulls, or some other patch."""
     solidity, rect, width, elongation = shape
     small = frac < 2.0 * params.glint_max_area_frac  # too small to be a hull: a speck or a streak
@@ -62,7 +66,7 @@ def _classify_bright_decoy(blob: Blob, params: DetectorParams, frac: float,
             or (small and elongation >= 2.0):
         return "foam", (f"foam: thin, streaky or fragmented (mean width {width:.1f} px, elongation "
                         f"{elongation:.1f}, solidity {solidity:.2f})")
-    if frac <= params.vessel_max_area_frac and solidity >= 0.85 and rect >= 0.7:
+    if hull_sized and solidity >= 0.85 and rect >= 0.7:
         return "vessel", (f"vessel: compact ({frac:.2%} of frame), solid (solidity {solidity:.2f}), "
                           f"rectangular ({rect:.2f}), bright hull or deck")
     return "patch", f"brighter than the sea, so not oil in this polarity (contrast {blob.contrast:+.2f})"

@@ -56,8 +56,14 @@ __all__ = ["PARAMS", "Detection", "DetectorParams", "Judged", "Modality", "Pixel
            "decimate", "detect", "flat_note", "judge", "otsu_baseline_mask", "params_for", "slick_mask"]
 
 
-def detect(frame: np.ndarray, modality: str = "visible", params: DetectorParams | None = None) -> Detection:
+def detect(frame: np.ndarray, modality: str = "visible", params: DetectorParams | None = None,
+           metres_per_px: float | None = None) -> Detection:
     """Slick polygons (full-resolution pixels) and rejected decoys in one frame.
+
+    ``metres_per_px``: the frame's ground sample distance at its centre, when the pose is known
+    (``camera.ground_sample_distance_m``). A dark region then too large in square metres for a hull
+    (``vessel_max_area_m2``) is never rejected as a vessel: in pixels alone a 1000 m2 slick from
+    60-120 m is as compact, solid and dark as a hull from 30 m.
 
     Raises PerceptionError for a frame that is not an image; returns an empty
     Detection with a ``note`` for one that shows no oil (flat, pure sea, pure noise).
@@ -76,7 +82,8 @@ def detect(frame: np.ndarray, modality: str = "visible", params: DetectorParams 
         return replace(empty, note="frame is too dark to compare with a sea background")
     rel = (bg - smooth) / np.maximum(bg, 4.0)
     sides = {"dark": (rel,), "bright": (-rel,), "both": (rel, -rel)}[p.polarity]
-    j = judge(sides, raw, p, (sx, sy), opposite=p.polarity != "both")
+    px_area_m2 = None if metres_per_px is None else float(metres_per_px) ** 2 * sx * sy
+    j = judge(sides, raw, p, (sx, sy), opposite=p.polarity != "both", px_area_m2=px_area_m2)
     note = "" if j.slicks else (f"no region {'darker' if p.polarity == 'dark' else 'brighter'} than the sea background "
                                 f"by >= {j.threshold:.3f} (noise {j.noise:.3f}) passed the decoy checks")
     return Detection(tuple(j.slicks), tuple(j.rejected), w, h, p.modality, j.threshold, j.noise, note, j.counts)

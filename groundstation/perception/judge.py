@@ -21,7 +21,8 @@ _MAX_DECOY_BLOBS = 8  # opposite-polarity blobs classified per frame (largest fi
 
 def _side(contrast: np.ndarray, raw: np.ndarray, threshold: float, params: DetectorParams,
           oil_side: bool, scale: tuple[float, float],
-          low: float = math.inf) -> tuple[list[PixelSlick], list[Rejected], dict[str, int]]:
+          low: float = math.inf, px_area_m2: float | None = None
+          ) -> tuple[list[PixelSlick], list[Rejected], dict[str, int]]:
     """Threshold one side of the contrast (with hysteresis down to ``low`` if lower) and sort its blobs
     into slicks and decoys."""
     mask = morph(hysteresis(contrast, threshold, low), params)
@@ -34,7 +35,7 @@ def _side(contrast: np.ndarray, raw: np.ndarray, threshold: float, params: Detec
     counts: dict[str, int] = {"small": skipped} if skipped else {}
     for blob in blobs:
         for rings in component_polygons(labels, blob, params.min_hole_frac * frame_area, params.simplify_px):
-            kind, reason = classify(blob, rings, params, frame_area, oil_side)
+            kind, reason = classify(blob, rings, params, frame_area, oil_side, px_area_m2)
             counts[kind] = counts.get(kind, 0) + 1
             if kind != "slick" and len(rejected) >= MAX_REPORTED:
                 continue
@@ -65,20 +66,22 @@ class Judged:
 
 
 def judge(sides: tuple[np.ndarray, ...], raw: np.ndarray, p: DetectorParams, scale: tuple[float, float],
-          opposite: bool) -> Judged:
+          opposite: bool, px_area_m2: float | None = None) -> Judged:
     """Threshold each oil-side contrast image (Otsu, never below ``max(min_contrast, k_sigma x noise)``)
-    and sort its blobs; with ``opposite``, also sort the blobs of the other side (never oil) into decoys."""
+    and sort its blobs; with ``opposite``, also sort the blobs of the other side (never oil) into decoys.
+    ``px_area_m2``: sea area of one working pixel, when known (no vessel is larger than ``vessel_max_area_m2``)."""
     out = Judged([], [], {})
     for contrast in sides:
-        out.noise = noise_rel(contrast)
+        out.noise = noise_rel(contrast, p.bounded_texture)
         guard = max(p.min_contrast, p.k_sigma * out.noise)
         out.threshold = otsu(contrast, guard)
-        s, r, c = _side(contrast, raw, out.threshold, p, True, scale, guard if p.grow_to_guard else math.inf)
+        s, r, c = _side(contrast, raw, out.threshold, p, True, scale, guard if p.grow_to_guard else math.inf, px_area_m2)
         out.slicks += s
         out.rejected += r
         out.add([], c)
     if opposite:
         guard = max(p.decoy_min_contrast, p.k_sigma * out.noise)  # sea noise is symmetric; oil would inflate it here
-        _, r, c = _side(-sides[0], raw, guard, replace(p, min_area_frac=p.min_area_frac / 4), False, scale)
+        _, r, c = _side(-sides[0], raw, guard, replace(p, min_area_frac=p.min_area_frac / 4), False, scale,
+                        px_area_m2=px_area_m2)
         out.add(r, c)
     return out

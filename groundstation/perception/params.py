@@ -30,17 +30,19 @@ class DetectorParams:
     saturated_level: float = 250.0
     glint_max_area_frac: float = 5e-4
     vessel_max_area_frac: float = 0.06
+    vessel_max_area_m2: float = 600.0  # a 60 x 10 m ship; used when the caller knows the pixels' size
     vessel_min_solidity: float = 0.6
     vessel_min_contrast: float = 0.45
     foam_max_width_px: float | None = 2.5
     decoy_min_contrast: float = 0.2
     min_edge_step: float = 0.28
     grow_to_guard: bool = False  # hysteresis: blobs above Otsu's level grow through pixels above the guard
+    bounded_texture: bool = False  # swell-proof noise: also the sea side's 99th percentile (threshold.noise_rel)
 
 
 #: The one parameter set per modality.
 PARAMS: dict[str, DetectorParams] = {
-    "visible": DetectorParams("visible", min_contrast=0.12, k_sigma=3.5),
+    "visible": DetectorParams("visible", min_contrast=0.12, k_sigma=3.5, bounded_texture=True),
     "sar": DetectorParams("sar", smooth_sigma_px=1.5, min_contrast=0.15, k_sigma=4.0, open_px=0, close_px=3,
                           min_area_frac=4e-4, working_size_px=256, foam_max_width_px=None,
                           vessel_min_contrast=0.9, decoy_min_contrast=0.6),

@@ -9,13 +9,26 @@ import numpy as np
 from groundstation.perception.params import DetectorParams
 
 
-def noise_rel(contrast: np.ndarray) -> float:
-    """Noise of the relative contrast, measured on the sea side (contrast < 0 is never oil)."""
+def noise_rel(contrast: np.ndarray, bounded_texture: bool = False) -> float:
+    """Noise of the relative contrast, measured on the sea side (contrast < 0 is never oil).
+
+    The guard multiplies it by ``k_sigma``, which assumes Gaussian tails: MAD / 0.6745. With
+    ``bounded_texture`` the spread may instead come from the 99th percentile of the sea side divided
+    by 2.576 (the same figure for Gaussian noise), whichever is smaller. Swell is a sinusoid: its
+    MAD estimate is about its amplitude, so ``k_sigma`` of it puts the guard at 3.5 amplitudes
+    where no swell trough ever reaches, and a slick half as bright as the sea falls below it; its
+    99th percentile is its amplitude, so the guard becomes 1.36 amplitudes. Heavy tails (speckle,
+    glint, foam on the sea side) only raise the percentile, so the MAD figure stays the bound.
+    """
     sub = contrast[::3, ::3]
     sea_side = -sub[sub <= 0]
     if sea_side.size < 16:
         return float(np.std(contrast))
-    return float(np.median(sea_side) / 0.6745)
+    sigma = float(np.median(sea_side) / 0.6745)
+    if bounded_texture:
+        k = int(0.99 * (sea_side.size - 1))
+        sigma = min(sigma, float(np.partition(sea_side, k)[k]) / 2.576)
+    return sigma
 
 
 def otsu(contrast: np.ndarray, guard: float) -> float:
