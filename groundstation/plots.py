@@ -31,6 +31,7 @@ from shapely.geometry.base import BaseGeometry  # noqa: E402
 
 from groundstation.model import BorderPlan, CoveragePlan, Plan  # noqa: E402
 from groundstation.planning.missions import launch_points  # noqa: E402
+from groundstation.summaries import asv_summary, uav_summary  # noqa: E402,F401  (re-exported)
 
 OIL_COLOUR = "#4a3118"
 SPRAY_COLOUR = "#3cb44b"
@@ -228,39 +229,6 @@ def _sortie_handles(plan: Plan) -> list[Line2D]:
                 Line2D([], [], color=last, lw=1.8, label=f"... sortie {n_sorties} (light)")]
     return [Line2D([], [], color=c, lw=1.8, label=f"spray legs, sortie {k + 1}")
             for k, c in enumerate(_sortie_colours(n_sorties))]
-
-
-def _minutes(seconds: Any) -> str:
-    """"18.0 min", or hours past two hours ("52.1 h")."""
-    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds)):
-        return "?"
-    return f"{seconds / 3600:.1f} h" if seconds >= 7200 else f"{seconds / 60:.1f} min"
-
-
-def _percent(value: Any) -> str:
-    return f"{100 * float(value):.1f} %" if isinstance(value, (int, float)) else "?"
-
-
-def uav_summary(uav: CoveragePlan) -> str:
-    """One line: method, swath, sorties, coverage, overspray, time."""
-    m = uav.metrics
-    n = len(uav.sorties)
-    return (f"UAV {uav.vehicle_id} ({uav.method}, swath {uav.swath_width_m:.1f} m): {n} sortie{'s' if n != 1 else ''}, "
-            f"coverage {_percent(m.get('coverage'))}, overspray {_percent(m.get('overspray'))}, "
-            f"{_minutes(m.get('total_time_s', m.get('mission_time_s')))}")
-
-
-def asv_summary(asv: BorderPlan) -> str:
-    """One line: method, loop length, waypoints, time, clearance, status."""
-    m = asv.metrics
-    status = "loop completed" if asv.completed else ("STALLED" if asv.stalled else "loop NOT completed")
-    if asv.entered_oil:
-        status += ", ENTERED OIL"
-    clearance = m.get("clearance_min_m")
-    clearance_text = f", clearance min {clearance:.1f} m" if isinstance(clearance, (int, float)) else ""
-    time_text = f", {_minutes(m['mission_time_s'])}" if "mission_time_s" in m else ""
-    return (f"ASV {asv.vehicle_id} (method {asv.method}): {asv.path.length:.0f} m, {len(asv.waypoints)} waypoints"
-            f"{time_text}{clearance_text}, {status}")
 
 
 def _title(ax: Axes, plan: Plan) -> None:

@@ -415,7 +415,7 @@ def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: V
     from groundstation.io.geojson import write_geojson
     from groundstation.io.kml import write_kml
     from groundstation.planning.capacity import capacity_line
-    from groundstation.plots import asv_summary, plan_figure, uav_summary
+    from groundstation.summaries import asv_summary, uav_summary
 
     spill = plan.spill
     _, border = _params(args, asv)
@@ -436,6 +436,8 @@ def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: V
     files["kml"] = str(write_kml(plan, out / "plan.kml"))
     no_figure = getattr(args, "no_figure", False)
     if not no_figure:
+        from groundstation.plots import plan_figure
+
         files["figure"] = str(plan_figure(plan, out / "plan.png"))
     compare = _compare(spill, asv, border, starts[0]) if args.compare else None
     capacity = _capacity(plan, args, uav, homes, drift)
