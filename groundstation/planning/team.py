@@ -25,6 +25,7 @@ from shapely.geometry import LineString, MultiPolygon, Polygon
 from groundstation.errors import InputError, UnreachableError
 from groundstation.geo import LocalFrame
 from groundstation.model import BorderParams, CoveragePlan, CoverageParams, Plan, Spill, VehicleProfile
+from groundstation.planning import progress
 from groundstation.planning.border import plan_asv_team
 from groundstation.planning.coverage.boustrophedon import boustrophedon_legs
 from groundstation.planning.coverage.plan import plan_coverage, plan_from_legs
@@ -32,6 +33,10 @@ from groundstation.planning.coverage.sorties import (ENDURANCE_RESERVE_FRACTION,
                                                      product_kg_per_m, sortie_pieces, split_sorties, vertical_time_s)
 from groundstation.planning.coverage.swaths import band_edges, band_legs, sweep_rotation
 from groundstation.planning.metrics import as_multipolygon
+
+
+#: The UAVs' flight times may differ by this factor before their shares are corrected once.
+BALANCE_TOLERANCE = 1.05
 
 
 def _band_work(spill: Spill, params: CoverageParams, angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
@@ -77,7 +82,10 @@ def plan_uav_team(spill: Spill, uavs: Sequence[VehicleProfile], params: Coverage
 
     The sweep angle is chosen for the whole spill; groups of consecutive bands get a
     share of the spray work proportional to each UAV's cruise speed, assigned in the
-    order of the launch points across the sweep so that the UAVs do not cross.
+    order of the launch points across the sweep so that the UAVs do not cross. When the
+    planned flight times then differ by more than :data:`BALANCE_TOLERANCE`, the shares are
+    set once more from the work each UAV did per second of flight (transits and sortie
+    breaks included) and kept if the longest flight got shorter.
     """
     if len(launches_enu) != len(uavs):
         raise InputError(f"{len(uavs)} UAVs but {len(launches_enu)} launch points; give one launch point per UAV")
@@ -91,11 +99,32 @@ def plan_uav_team(spill: Spill, uavs: Sequence[VehicleProfile], params: Coverage
     edges, work = _band_work(spill, params, angle)
     across = (np.asarray(launches_enu, float) @ sweep_rotation(angle))[:, 1]
     order = np.argsort(across, kind="stable")
-    cuts = _cut_bands(work, np.array([uavs[i].cruise_speed_mps for i in order]))
     fixed = replace(params, sweep_angle_deg=angle)
+    shares = np.array([uavs[i].cruise_speed_mps for i in order], float)
+    cuts = _cut_bands(work, shares)
+    plans = _plan_parts(spill, uavs, params, fixed, launches_enu, angle, edges, cuts, order)
+    # one correction for balanced flight time: each UAV's share by the work it did per second of flight
+    times = np.array([sum(s.duration_s for s in plans[int(i)].sorties) for i in order])
+    done = np.array([work[cuts[r]:cuts[r + 1]].sum() for r in range(len(order))])
+    if (times > 0).all() and times.max() > BALANCE_TOLERANCE * times.min():
+        better = _cut_bands(work, done / times)
+        if not np.array_equal(better, cuts):
+            replanned = _plan_parts(spill, uavs, params, fixed, launches_enu, angle, edges, better, order)
+            new_times = np.array([sum(s.duration_s for s in replanned[int(i)].sorties) for i in order])
+            if new_times.max() < times.max():
+                plans = replanned
+            progress.report("UAV team balanced", len(order), len(order))
+    return tuple(plans[i] for i in range(len(uavs)))
+
+
+def _plan_parts(spill: Spill, uavs: Sequence[VehicleProfile], params: CoverageParams, fixed: CoverageParams,
+                launches_enu: Sequence[tuple[float, float]], angle: float, edges: np.ndarray, cuts: np.ndarray,
+                order: np.ndarray) -> dict[int, CoveragePlan]:
+    """Each UAV's plan of its group of bands (``cuts``, in the order of the launch points across the sweep)."""
     plans: dict[int, CoveragePlan] = {}
     for rank, i in enumerate(order):
         lo, hi = cuts[rank], cuts[rank + 1]
+        progress.report("UAV team parts", rank, len(order))
         part = _part(spill, angle, edges[lo], edges[hi], rank) if hi > lo else None
         if part is None or part.geometry.area <= 0:
             plans[int(i)] = _idle_plan(uavs[i], params, angle)
@@ -105,7 +134,7 @@ def plan_uav_team(spill: Spill, uavs: Sequence[VehicleProfile], params: Coverage
             legs = boustrophedon_legs(part.geometry, params.swath_m, launches_enu[i], uavs[i], params.lead_m,
                                       angle, band_origin_m=float(edges[0]))
             plans[int(i)] = plan_from_legs(part.geometry, legs, uavs[i], fixed, launches_enu[i])
-    return tuple(plans[i] for i in range(len(uavs)))
+    return plans
 
 
 def simplified(spill: Spill, tolerance_m: float | None) -> Spill:
