@@ -13,6 +13,7 @@ uav_waypoint   Point          vehicle_id, sortie, index, alt_m, spray_on
 asv_path       LineString     vehicle_id, method, completed, stalled, entered_oil
 asv_waypoint   Point          vehicle_id, index, aim_deg, spray_on
 launch         Point          vehicle_id, role ("uav_home" / "asv_start")
+vessel_station Point          vehicle_id, sorties (1-based numbers launched there): a support vessel's station
 ============== ============== ==========================================================
 """
 
@@ -71,6 +72,17 @@ def _uav_features(uav: CoveragePlan, frame: LocalFrame) -> Iterator[dict[str, An
         for waypoint in sortie.waypoints:
             yield _waypoint_feature(waypoint, frame, "uav_waypoint", uav.vehicle_id, index, sortie=sortie_index)
             index += 1
+    yield from _station_features(uav, frame)
+
+
+def _station_features(uav: CoveragePlan, frame: LocalFrame) -> Iterator[dict[str, Any]]:
+    """Where a support vessel launches sorties away from the UAV's launch point, once per station."""
+    stations: dict[tuple[float, float], list[int]] = {}
+    for k, sortie in enumerate(uav.sorties):
+        if sortie.launch_enu is not None:
+            stations.setdefault(sortie.launch_enu, []).append(k + 1)
+    for (east, north), sorties in stations.items():
+        yield _feature(Point(east, north), frame, kind="vessel_station", vehicle_id=uav.vehicle_id, sorties=sorties)
 
 
 def _waypoint_feature(waypoint: Waypoint, frame: LocalFrame, kind: str, vehicle_id: str, index: int,

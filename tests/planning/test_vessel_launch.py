@@ -88,3 +88,19 @@ def test_a_slick_too_big_for_one_plan_is_refused_before_any_work_saying_what_it_
     two = [STORK_I, dataclasses.replace(STORK_I, vehicle_id="uav2")]
     with pytest.raises(PlanningError, match="each for 2 UAVs carrying 9.8 kg a round"):
         check_work_size(square_m2, two, CoverageParams())
+
+
+def test_plan_geojson_marks_each_vessel_station_with_its_sorties() -> None:
+    from groundstation.io.geojson import plan_to_geojson
+
+    plan = plan_operation(LONG, [STORK_I], [], CoverageParams(launch="vessel"), BorderParams(), [LAUNCH], [])
+    stations = [f for f in plan_to_geojson(plan)["features"] if f["properties"]["kind"] == "vessel_station"]
+    launched = sorted(k for f in stations for k in f["properties"]["sorties"])
+    moved = [k + 1 for k, s in enumerate(plan.uav[0].sorties) if s.launch_enu is not None]
+    assert moved and launched == moved
+    assert len(stations) == len({s.launch_enu for s in plan.uav[0].sorties if s.launch_enu is not None})
+    for f in stations:
+        lon, lat = f["geometry"]["coordinates"]
+        east, north = FRAME.to_enu(lon, lat)
+        k = f["properties"]["sorties"][0] - 1
+        assert math.dist((float(east), float(north)), plan.uav[0].sorties[k].launch_enu) < 0.5
