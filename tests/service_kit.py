@@ -149,3 +149,66 @@ class ServiceProcess:
                 return "".join(f.readlines()[-lines:])
         except OSError:
             return ""
+
+
+class TeamMocks:
+    """Several mock PX4 UAVs and mock ArduPilot ASVs in one simulated world, and the service's vehicle config
+    (``uav1..uavN``, ``asv1..asvM``)."""
+
+    def __init__(self, world: Any, uavs: list[Any], asvs: list[Any], vehicles: list[dict[str, Any]]) -> None:
+        self.world, self.uavs, self.asvs, self.vehicles = world, uavs, asvs, vehicles
+
+    def by_id(self) -> dict[str, Any]:
+        """vehicle id -> its mock."""
+        return {**{f"uav{k + 1}": m for k, m in enumerate(self.uavs)},
+                **{f"asv{k + 1}": m for k, m in enumerate(self.asvs)}}
+
+
+#: Where the team mocks start (degrees from Leixoes' origin, south of the scenarios' slicks, spread apart).
+_UAV_OFFSETS = ((-0.0012, -0.0010), (-0.0012, 0.0010), (-0.0016, 0.0), (-0.0010, -0.0020))
+_ASV_OFFSETS = ((-0.0014, -0.0004), (-0.0014, 0.0004), (-0.0018, -0.0008), (-0.0018, 0.0008))
+
+
+@contextlib.asynccontextmanager
+async def team_mocks(uavs: int, asvs: int, speed: float = 20.0) -> AsyncIterator[TeamMocks]:
+    """``uavs`` MockPX4 and ``asvs`` MockASV on loopback UDP ports of their own (at most 4 of each), started;
+    stopped on exit."""
+    from dataclasses import replace
+
+    from support import free_udp_port
+
+    from groundstation.geo import LEIXOES_LAT, LEIXOES_LON, LocalFrame
+    from groundstation.model import GeoPoint
+    from groundstation.sim.asv import MockASV
+    from groundstation.sim.px4 import MockPX4, Px4Config
+    from groundstation.sim.world import SimClock, World
+
+    world = World(frame=LocalFrame(LEIXOES_LAT, LEIXOES_LON), clock=SimClock(speed))
+    started: list[Any] = []
+    vehicles: list[dict[str, Any]] = []
+    uav_mocks: list[Any] = []
+    asv_mocks: list[Any] = []
+    try:
+        for k in range(uavs):
+            port = free_udp_port()
+            dlat, dlon = _UAV_OFFSETS[k]
+            home = GeoPoint(LEIXOES_LAT + dlat, LEIXOES_LON + dlon, 0.0)
+            mock = MockPX4(world=world, config=replace(Px4Config(), vehicle_id=f"uav{k + 1}",
+                                                      target=("127.0.0.1", port), home=home))
+            await mock.start()
+            started.append(mock)
+            uav_mocks.append(mock)
+            vehicles.append({"vehicle_id": f"uav{k + 1}", "kind": "uav", "url": f"udpin://127.0.0.1:{port}"})
+        for k in range(asvs):
+            port = free_udp_port()
+            dlat, dlon = _ASV_OFFSETS[k]
+            mock = MockASV(target=("127.0.0.1", port), world=world,
+                           home=GeoPoint(LEIXOES_LAT + dlat, LEIXOES_LON + dlon, 0.0))
+            await mock.start()
+            started.append(mock)
+            asv_mocks.append(mock)
+            vehicles.append({"vehicle_id": f"asv{k + 1}", "kind": "asv", "url": f"udpin:127.0.0.1:{port}"})
+        yield TeamMocks(world, uav_mocks, asv_mocks, vehicles)
+    finally:
+        for mock in reversed(started):
+            await mock.stop()

@@ -13,14 +13,19 @@ from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from typing import Any
 
+import numpy as np
 from shapely.geometry import mapping
 
 from groundstation.errors import InputError
 from groundstation.geo import LocalFrame
-from groundstation.model import BorderParams, CoverageParams, GeoPoint, Mission, Plan, Spill
+from groundstation.model import (
+    BorderParams, BorderPlan, CoverageParams, GeoPoint, Mission, Plan, Spill, VehicleProfile,
+)
 from groundstation.io.qgc import plan_json
 from groundstation.io.wpl import wpl_text
+from groundstation.planning.capacity import OPERATING_HOURS_PER_DAY, asv_work, team_capacity, uav_work
 from groundstation.planning.drift import Drift, drift_spacing_m, predicted_spill
+from groundstation.planning.metrics import mission_time_s
 from groundstation.service import budget
 from groundstation.service.codec import mission_from_json, mission_to_json, spill_from_row
 from groundstation.service.config import SafetyConfig
@@ -48,6 +53,8 @@ class PlanRequest:
     asv_spacing_m: float = 30.0
     asv_method: str = "offset"
     outline_age_s: float = 0.0
+    #: the team's working day, for the plan's capacity (days to treat, hectares a day)
+    operating_hours_per_day: float = OPERATING_HOURS_PER_DAY
 
     def coverage(self) -> CoverageParams:
         return CoverageParams(spray_height_m=self.spray_height_m, nozzle_half_angle_deg=self.nozzle_half_angle_deg,
@@ -59,6 +66,11 @@ class PlanRequest:
         return BorderParams(border_offset_m=self.border_offset_m, spacing_m=self.asv_spacing_m,
                             method=self.asv_method)  # type: ignore[arg-type]
 
+
+#: Seconds a UAV is on deck between two sorties (refill, battery), for the plan's capacity.
+REFILL_S = 600.0
+#: A support vessel's speed (m/s), for the capacity (the service launches from fixed points: it does not move).
+VESSEL_SPEED_MPS = 4.0
 
 Exporter = Callable[[Mission], tuple[str, str, str]]
 
@@ -90,6 +102,35 @@ def plan_report(plan: Plan, missions: list[Mission], rules: SafetyConfig, fleet:
     safety = {m.vehicle_id: violations(m, rules, fleet.get(m.vehicle_id).profile) for m in missions}
     return _clean({"spill_area_m2": plan.spill.area_m2, "uav": uav, "asv": asv, "safety": safety,
                    "product_kg": sum(u["product_kg"] for u in uav)})
+
+
+def plan_capacity(plan: Plan, fleet: Fleet, homes: dict[str, GeoPoint], drift: Drift,
+                  operating_hours_per_day: float) -> dict[str, Any]:
+    """The team's capacity (``planning/capacity.py``): hours of work to treat the slick, days, hectares a day,
+    from the planned sorties (each UAV from its launch point, :data:`REFILL_S` between two) and ASV loops."""
+    frame = plan.spill.frame
+    uavs = [uav_work(c, fleet.get(c.vehicle_id).profile, REFILL_S, VESSEL_SPEED_MPS,
+                     frame_enu(frame, homes[c.vehicle_id])) for c in plan.uav]
+    asvs = [asv_work(timed_loop(b, fleet.get(b.vehicle_id).profile)) for b in plan.asv]
+    capacity = team_capacity(plan.spill.area_m2, uavs, asvs, operating_hours_per_day, drift.speed_mps)
+    return {**capacity.to_dict(), "refill_s": REFILL_S}
+
+
+def timed_loop(border: BorderPlan, asv: VehicleProfile) -> BorderPlan:
+    """The ASV's plan with ``mission_time_s`` in its metrics where the planner left it out: its waypoints as
+    sailed (back to the first when the path is a closed loop) at its speed and acceleration."""
+    if "mission_time_s" in border.metrics or not border.waypoints:
+        return border
+    xy = np.array([(w.east_m, w.north_m) for w in border.waypoints], dtype=float).reshape(-1, 2)
+    if border.path.is_closed and len(xy) > 2:
+        xy = np.vstack([xy, xy[:1]])
+    return replace(border, metrics={**border.metrics,
+                                    "mission_time_s": mission_time_s(xy, asv.cruise_speed_mps, asv.accel_mps2)})
+
+
+def frame_enu(frame: LocalFrame, point: GeoPoint) -> tuple[float, float]:
+    e, n = frame.to_enu(point.lon_deg, point.lat_deg)
+    return float(e), float(n)
 
 
 class PlanService:
@@ -151,8 +192,10 @@ class PlanService:
                       {h.vehicle_id: (h.config.sprinkler_aim_channel, h.config.pump_channel) for h in asvs})
         plan, missions, geojson, kml = await self.planner.run(job)      # cancelled: its process is killed
         notify("planned", 0.9)
+        plan = replace(plan, asv=tuple(timed_loop(b, self.fleet.get(b.vehicle_id).profile) for b in plan.asv))
         report = plan_report(plan, missions, self.rules, self.fleet)
         report["compute_time_s"] = time.monotonic() - started
+        report["capacity"] = plan_capacity(plan, self.fleet, homes, drift, request.operating_hours_per_day)
         report["launch_points"] = {vid: {"lat_deg": p.lat_deg, "lon_deg": p.lon_deg, "source": source}
                                    for vid, (p, source) in launch.items()}   # WGS84, where each plan starts
         report["drift"] = {**drift.to_dict(), "seen_s": seen_s, "asv_spacing_m": request.asv_spacing_m}

@@ -33,6 +33,9 @@ class PlanBody(BaseModel):
     outline_age_s: float = Field(default=0.0, ge=0, le=7 * 86400,
                                  description="how long ago the outline was seen: with a drift configured, the "
                                              "missions are moved by the drift since then")
+    operating_hours_per_day: float = Field(default=10.0, gt=0, le=24,
+                                           description="the team's working day, for the plan's capacity "
+                                                       "(report.capacity: time to treat, days, hectares a day)")
 
 
 @router.post("", status_code=201)
