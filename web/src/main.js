@@ -240,6 +240,7 @@ function renderPlans() {
     const summary = plan ? describeReport(plan.report).replace(/^: /, "") : "";
     $("#plan-report").textContent = plan ? `Plan #${plan.id} (${plan.status}): ${summary || "no report"}` : "";
     $("#plan-report").classList.toggle("unsafe", /SAFETY|ENTERS OIL/.test(summary));
+    $("#plan-capacity").textContent = plan ? capacityText(plan.report && plan.report.capacity) : "";
     $("#approve-button").disabled = !plan || plan.status !== "draft";
     renderSpills();
   }
@@ -575,6 +576,7 @@ function planRequest() {
     border_offset_m: Number(f.border_offset_m.value),
     asv_spacing_m: Number(f.asv_spacing_m.value),
     asv_method: f.asv_method.value,
+    operating_hours_per_day: Number(f.operating_hours_per_day.value),
   };
   if (f.swath_mode.value === "swath") body.swath_width_m = Number(f.swath_width_m.value);
   return body;
@@ -603,6 +605,19 @@ planForm.addEventListener("submit", async (event) => {
     renderPlans();
   }
 });
+
+/** The team's capacity (the plan report's `capacity`): time to treat the slick and hectares a day. */
+export function capacityText(capacity) {
+  if (!capacity || !Number.isFinite(capacity.time_to_treat_h)) return "";
+  const hours = capacity.operating_hours_per_day;
+  const days = capacity.days >= 1 ? `${capacity.days.toFixed(1)} days at ${hours} h a day` : `within one ${hours} h day`;
+  const team = (capacity.vehicles || []).length;
+  return (
+    `Team capacity${team ? ` (${team} vehicles)` : ""}: time to treat ${capacity.time_to_treat_h.toFixed(2)} h ` +
+    `(${days}), ${capacity.hectares_per_day.toFixed(1)} ha a day for ${capacity.area_ha.toFixed(2)} ha; ` +
+    `${capacity.sorties} sorties, ${capacity.product_kg.toFixed(1)} kg of product`
+  );
+}
 
 function describeReport(report) {
   if (!report || typeof report !== "object") return "";

@@ -3,6 +3,7 @@
 // contract layer (docs/api.md: properties.layer).
 
 import { byLayer, niceStep, toFeatures } from "./geojson.js";
+import { kindOfLayer, routeColour, vehicleColour } from "./team.js";
 
 const L = window.L;
 
@@ -23,7 +24,8 @@ const STYLE = {
   sprayed: { color: "#0a7d00", weight: 0, fillColor: "#39d353", fillOpacity: 0.45 },
 };
 
-const VEHICLE_COLOUR = { uav: "#c8102e", asv: "#ffd400" };
+/** The plan layers drawn in each vehicle's own route colour (team.js): one route per vehicle. */
+const ROUTE_LAYERS = new Set(["uav_path", "asv_path"]);
 const PANE = { sprayed: "sprayed", footprint: "footprint", detection: "footprint" };
 
 /** Metres <-> degrees around one origin (equirectangular; exact enough for a grid). */
@@ -84,7 +86,7 @@ class MetricGrid {
 }
 
 function vehicleIcon(kind, headingDeg, id) {
-  const colour = VEHICLE_COLOUR[kind] || "#ffffff";
+  const colour = vehicleColour(kind, id);
   const heading = Number.isFinite(headingDeg) ? headingDeg : 0;
   const shape =
     kind === "asv" ? '<path d="M16 2 L24 26 L16 21 L8 26 Z" />' : '<path d="M16 1 L27 29 L16 22 L5 29 Z" />';
@@ -141,6 +143,7 @@ export class OperatorMap {
     this.sprayedSeen = new Map(); // vehicle id -> last sprayed latlng
     this.sprayRenderer = L.canvas({ padding: 0.3, pane: "sprayed" });
     this.fitted = false;
+    this.routes = new Map(); // vehicle id -> {layer, colour, features}: each vehicle's planned route
     this.setTileUrl(tileUrl, tileAttribution);
     this.grid.redraw();
   }
@@ -159,6 +162,7 @@ export class OperatorMap {
   _draw(key, features) {
     const group = this.layers[key];
     group.clearLayers();
+    if (ROUTE_LAYERS.has(key)) this._routes(key, features);
     if (!features.length) return;
     if (key === "asv_waypoint") {
       for (const feature of features) this._waypoint(group, feature);
@@ -170,7 +174,7 @@ export class OperatorMap {
         { type: "FeatureCollection", features },
         {
           pane,
-          style: () => ({ ...(STYLE[key] || {}), pane }),
+          style: (feature) => ({ ...(STYLE[key] || {}), ...this._routeStyle(key, feature), pane }),
           pointToLayer: (_f, latlng) => L.circleMarker(latlng, { radius: 4, ...(STYLE[key] || {}), pane }),
           onEachFeature: (feature, layer) => {
             const p = feature.properties || {};
@@ -180,6 +184,24 @@ export class OperatorMap {
         },
       ),
     );
+  }
+
+  /** A route's colour: its vehicle's (several UAVs or ASVs are told apart on the map). */
+  _routeStyle(key, feature) {
+    if (!ROUTE_LAYERS.has(key)) return {};
+    return { color: routeColour(kindOfLayer(key), (feature.properties || {}).vehicle_id) };
+  }
+
+  /** Which vehicle's route is drawn in which colour (for the browser tests and the status line). */
+  _routes(key, features) {
+    for (const [id, route] of [...this.routes]) if (route.layer === key) this.routes.delete(id);
+    for (const feature of features) {
+      const id = (feature.properties || {}).vehicle_id;
+      if (!id) continue;
+      const route = this.routes.get(id) || { layer: key, colour: routeColour(kindOfLayer(key), id), features: 0 };
+      route.features += 1;
+      this.routes.set(id, route);
+    }
   }
 
   _waypoint(group, feature) {
@@ -319,7 +341,7 @@ export class OperatorMap {
       const marker = L.marker(latlng, { icon: vehicleIcon(kind, state.heading_deg, id), title: id, keyboard: true });
       const track = L.polyline([], {
         pane: "tracks",
-        color: VEHICLE_COLOUR[kind] || "#fff",
+        color: vehicleColour(kind, id),
         weight: 2,
         opacity: 0.95,
         interactive: false,
@@ -380,6 +402,7 @@ export class OperatorMap {
     const out = {};
     for (const key of Object.keys(this.layers)) out[key] = count(key);
     out.grid_step_m = this.grid.step || 0;
+    out.routes = Object.fromEntries([...this.routes].map(([id, r]) => [id, { ...r }]));
     out.tiles = Boolean(this.tiles);
     out.vehicle_positions = Object.fromEntries(
       [...this.vehicles].map(([id, v]) => [id, { ...v.marker.getLatLng(), track_points: v.track.getLatLngs().length }]),

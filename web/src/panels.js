@@ -1,6 +1,8 @@
 // Panels: vehicles (built once per vehicle, then updated in place so keyboard focus is
 // never lost), mission progress, event log and the camera view.
 
+import { vehicleColour } from "./team.js";
+
 const fmt = (value, digits, unit) => (Number.isFinite(value) ? `${value.toFixed(digits)}${unit}` : "–");
 
 function el(tag, attrs = {}, text = "") {
@@ -50,7 +52,11 @@ export class VehiclePanel {
       "aria-label": `Vehicle ${id}`,
     });
     const title = el("h3");
+    // its colour on the map (icon, track): several vehicles of a kind are told apart by it
+    const colour = vehicleColour(state.kind, id);
+    card.dataset.colour = colour;
     title.append(
+      el("span", { class: "vehicle-swatch", style: `background: ${colour}`, "aria-hidden": "true" }),
       el("span", { class: "vehicle-id" }, id),
       el("span", { class: "vehicle-kind" }, ` ${String(state.kind).toUpperCase()}`),
     );
