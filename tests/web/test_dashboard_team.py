@@ -139,5 +139,9 @@ def test_the_dashboard_shows_every_vehicle_of_a_team_and_the_plans_capacity(
     for vid in TEAM:
         shown = page.locator(f'.vehicle-card[data-vehicle="{vid}"] [data-field="mission"]')
         wait_for(page, lambda: shown.inner_text().endswith(f"/ {rows[vid]['count']}"), 30, f"{vid}'s mission size")
+    # the mission progress lists the plan's mission of each vehicle as uploaded
+    progress = page.locator('#missions .mission[data-status="uploaded"]')
+    wait_for(page, lambda: {r.get_attribute("data-vehicle") for r in progress.all()} == set(TEAM), 30,
+             "each vehicle's mission in the progress panel")
     page.screenshot(path=str(artifacts / "dashboard-team.png"))
     assert_clean(watch)
