@@ -8,7 +8,7 @@ import numpy as np
 from groundstation.perception.params import Polarity
 
 
-def background(smooth: np.ndarray, polarity: Polarity, min_contrast: float) -> np.ndarray:
+def background(smooth: np.ndarray, polarity: Polarity, min_contrast: float, swell_cells: int = 0) -> np.ndarray:
     """A robust background surface, evaluated at the working resolution.
 
     On a 32 x 24 grid of block medians: a planar trend plus a smooth local correction
@@ -17,8 +17,16 @@ def background(smooth: np.ndarray, polarity: Polarity, min_contrast: float) -> n
     noise, measured on the sea side) or half the modality's minimum contrast are dropped,
     so slicks up to most of the frame do not drag it, while broad sheen and swell are
     followed.
+
+    ``swell_cells`` (k > 1), for a sea with swell (the detector passes it when the contrast's sea side
+    is bounded, :func:`~groundstation.perception.threshold.bounded_texture`): a swell a few cells long
+    makes the block medians alternate; alone, its trough cells would be dropped as oil and the fit
+    would ride the crests, so every trough would read as contrast. Each cell is first replaced by
+    the median of its k x k cells.
     """
     coarse = _block_medians(smooth, 24, 32)
+    if swell_cells > 1:
+        coarse = cv2.medianBlur(coarse.astype(np.float32), swell_cells).astype(np.float64)
     yy, xx = np.mgrid[0:24, 0:32]
     x, y = (xx.ravel() - 15.5) / 16.0, (yy.ravel() - 11.5) / 12.0
     design = np.column_stack((np.ones_like(x), x, y))  # a plane: a quadratic would fit a slick band

@@ -50,6 +50,7 @@ from groundstation.perception.detection import Detection, PixelSlick, Rejected
 from groundstation.perception.judge import Judged, judge
 from groundstation.perception.oblique import detect_oblique
 from groundstation.perception.params import PARAMS, DetectorParams, Modality, Polarity, params_for
+from groundstation.perception.threshold import bounded_texture
 from groundstation.perception.working_image import check_frame, decimate, flat_note, working_channel
 
 __all__ = ["PARAMS", "Detection", "DetectorParams", "Judged", "Modality", "PixelSlick", "Polarity", "Rejected",
@@ -81,6 +82,11 @@ def detect(frame: np.ndarray, modality: str = "visible", params: DetectorParams 
     if float(np.median(bg[::8, ::8])) < 4.0:
         return replace(empty, note="frame is too dark to compare with a sea background")
     rel = (bg - smooth) / np.maximum(bg, 4.0)
+    if p.swell_cells > 1 and p.polarity == "dark":  # swell: the background on k x k cell medians, if it shows one
+        bg_swell = background(smooth, p.polarity, p.min_contrast, p.swell_cells)
+        rel_swell = (bg_swell - smooth) / np.maximum(bg_swell, 4.0)
+        if bounded_texture(rel) or bounded_texture(rel_swell):
+            rel = rel_swell
     sides = {"dark": (rel,), "bright": (-rel,), "both": (rel, -rel)}[p.polarity]
     px_area_m2 = None if metres_per_px is None else float(metres_per_px) ** 2 * sx * sy
     j = judge(sides, raw, p, (sx, sy), opposite=p.polarity != "both", px_area_m2=px_area_m2)

@@ -38,11 +38,12 @@ class DetectorParams:
     min_edge_step: float = 0.28
     grow_to_guard: bool = False  # hysteresis: blobs above Otsu's level grow through pixels above the guard
     bounded_texture: bool = False  # swell-proof noise: also the sea side's 99th percentile (threshold.noise_rel)
+    swell_cells: int = 0  # background: median of k x k block medians, so a swell trough is not taken for oil
 
 
 #: The one parameter set per modality.
 PARAMS: dict[str, DetectorParams] = {
-    "visible": DetectorParams("visible", min_contrast=0.12, k_sigma=3.5, bounded_texture=True),
+    "visible": DetectorParams("visible", min_contrast=0.12, k_sigma=3.5, bounded_texture=True, swell_cells=3),
     "sar": DetectorParams("sar", smooth_sigma_px=1.5, min_contrast=0.15, k_sigma=4.0, open_px=0, close_px=3,
                           min_area_frac=4e-4, working_size_px=256, foam_max_width_px=None,
                           vessel_min_contrast=0.9, decoy_min_contrast=0.6),

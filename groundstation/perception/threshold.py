@@ -9,6 +9,26 @@ import numpy as np
 from groundstation.perception.params import DetectorParams
 
 
+def _sea_side(contrast: np.ndarray) -> np.ndarray:
+    sub = contrast[::3, ::3]
+    return -sub[sub <= 0]
+
+
+def _q99_and_mad_sigmas(sea_side: np.ndarray) -> tuple[float, float]:
+    k = int(0.99 * (sea_side.size - 1))
+    return float(np.partition(sea_side, k)[k]) / 2.576, float(np.median(sea_side) / 0.6745)
+
+
+def bounded_texture(contrast: np.ndarray, ratio: float = 0.8) -> bool:
+    """Whether the sea side's spread looks like swell: its 99th percentile / 2.576 below ``ratio`` times its
+    MAD estimate (1.0 for Gaussian noise, more for heavy tails, about 0.4 for a sinusoid)."""
+    sea_side = _sea_side(contrast)
+    if sea_side.size < 16:
+        return False
+    q99, mad = _q99_and_mad_sigmas(sea_side)
+    return q99 < ratio * mad
+
+
 def noise_rel(contrast: np.ndarray, bounded_texture: bool = False) -> float:
     """Noise of the relative contrast, measured on the sea side (contrast < 0 is never oil).
 
@@ -20,15 +40,11 @@ def noise_rel(contrast: np.ndarray, bounded_texture: bool = False) -> float:
     99th percentile is its amplitude, so the guard becomes 1.36 amplitudes. Heavy tails (speckle,
     glint, foam on the sea side) only raise the percentile, so the MAD figure stays the bound.
     """
-    sub = contrast[::3, ::3]
-    sea_side = -sub[sub <= 0]
+    sea_side = _sea_side(contrast)
     if sea_side.size < 16:
         return float(np.std(contrast))
-    sigma = float(np.median(sea_side) / 0.6745)
-    if bounded_texture:
-        k = int(0.99 * (sea_side.size - 1))
-        sigma = min(sigma, float(np.partition(sea_side, k)[k]) / 2.576)
-    return sigma
+    q99, mad = _q99_and_mad_sigmas(sea_side) if bounded_texture else (np.inf, float(np.median(sea_side) / 0.6745))
+    return min(mad, q99)
 
 
 def otsu(contrast: np.ndarray, guard: float) -> float:

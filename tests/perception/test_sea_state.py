@@ -28,7 +28,7 @@ OIL_NAMES = tuple(fs.OILS)
 POSES = ((80.0, 0.0, 0.0, 0.0), (70.0, -5.0, 6.0, 250.0), (70.0, -5.0, 6.0, 130.0), (60.0, 15.0, 0.0, 40.0),
          (120.0, 0.0, -15.0, 300.0), (95.0, -10.0, 10.0, 185.0), (110.0, 12.0, 12.0, 75.0),
          (60.0, -15.0, -8.0, 345.0), (100.0, 7.0, -14.0, 220.0))
-WAVELENGTHS_M = (3.0, 5.0, 8.0)
+WAVELENGTHS_M = (3.0, 6.0, 12.0)
 
 
 def _case(i: int) -> tuple[str, str, CameraPose, fs.Swell]:
@@ -87,7 +87,8 @@ def test_the_users_three_poses_black_slick_on_the_blue_sea() -> None:
 @pytest.mark.parametrize("sea", SEA_NAMES)
 @pytest.mark.parametrize("amplitude", (10.0, 15.0))
 def test_a_sea_with_swell_glint_a_vessel_and_foam_but_no_oil_gives_no_slick(sea: str, amplitude: float) -> None:
-    for k, (alt, roll, pitch, yaw) in enumerate(POSES[::3]):
+    """Low and tilted (a swell trough is many pixels wide there) and at nadir; swell 3-12 m."""
+    for k, (alt, roll, pitch, yaw) in enumerate((POSES[3], POSES[7], POSES[0])):
         pose = CameraPose(0.0, 0.0, alt, roll, pitch, yaw)
         swell = fs.Swell(WAVELENGTHS_M[k], 60.0 * k + amplitude, amplitude)
         scene, _ = _scene(0, sea, "black", pose, swell, with_oil=False)  # case 0 has every decoy
