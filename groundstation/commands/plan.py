@@ -292,7 +292,8 @@ def _loop_time_s(border: BorderPlan, asv: VehicleProfile) -> float:
     from groundstation.planning.metrics import mission_time_s
 
     xy = np.array([(w.east_m, w.north_m) for w in border.waypoints]).reshape(-1, 2)
-    loop = np.vstack([xy, xy[:1]]) if len(xy) > 1 else xy
+    # a loop goes back to its first waypoint; a team's arc ends at its hand-over point
+    loop = np.vstack([xy, xy[:1]]) if len(xy) > 2 and border.path.is_closed else xy
     return mission_time_s(loop, asv.cruise_speed_mps, asv.accel_mps2)
 
 
