@@ -9,7 +9,13 @@ from groundstation.perception.params import Polarity
 
 
 def background(smooth: np.ndarray, polarity: Polarity, min_contrast: float, swell_cells: int = 0) -> np.ndarray:
-    """A robust background surface, evaluated at the working resolution.
+    """:func:`background_fit`'s surface."""
+    return background_fit(smooth, polarity, min_contrast, swell_cells)[0]
+
+
+def background_fit(smooth: np.ndarray, polarity: Polarity, min_contrast: float,
+                   swell_cells: int = 0) -> tuple[np.ndarray, float]:
+    """A robust background surface, evaluated at the working resolution, and the fraction of cells it dropped.
 
     On a 32 x 24 grid of block medians: a planar trend plus a smooth local correction
     (normalised convolution of the residual over the samples kept as sea), refitted
@@ -51,7 +57,7 @@ def background(smooth: np.ndarray, polarity: Polarity, min_contrast: float, swel
             break
         corr = normalised_smooth(coarse - trend, keep, 1.5)
     surface = (trend + corr).astype(np.float32)
-    return cv2.resize(surface, smooth.shape[::-1], interpolation=cv2.INTER_LINEAR)
+    return cv2.resize(surface, smooth.shape[::-1], interpolation=cv2.INTER_LINEAR), 1.0 - float(keep.mean())
 
 
 def _block_medians(img: np.ndarray, rows: int, cols: int) -> np.ndarray:

@@ -45,7 +45,7 @@ import cv2
 import numpy as np
 from shapely.geometry import Polygon
 
-from groundstation.perception.background import background
+from groundstation.perception.background import background, background_fit
 from groundstation.perception.detection import Detection, PixelSlick, Rejected
 from groundstation.perception.judge import Judged, judge
 from groundstation.perception.oblique import detect_oblique
@@ -78,21 +78,30 @@ def detect(frame: np.ndarray, modality: str = "visible", params: DetectorParams 
     empty = Detection((), (), w, h, p.modality)
     if (note := flat_note(smooth, raw, img.dtype)):
         return replace(empty, note=note)
-    bg = background(smooth, p.polarity, p.min_contrast)
+    bg, dropped = background_fit(smooth, p.polarity, p.min_contrast)
     if float(np.median(bg[::8, ::8])) < 4.0:
         return replace(empty, note="frame is too dark to compare with a sea background")
     rel = (bg - smooth) / np.maximum(bg, 4.0)
-    if p.swell_cells > 1 and p.polarity == "dark":  # swell: the background on k x k cell medians, if it shows one
-        bg_swell = background(smooth, p.polarity, p.min_contrast, p.swell_cells)
-        rel_swell = (bg_swell - smooth) / np.maximum(bg_swell, 4.0)
-        if bounded_texture(rel) or bounded_texture(rel_swell):
-            rel = rel_swell
+    if p.swell_cells > 1 and p.polarity == "dark":
+        rel = _swell_proof(smooth, rel, dropped, p)
     sides = {"dark": (rel,), "bright": (-rel,), "both": (rel, -rel)}[p.polarity]
     px_area_m2 = None if metres_per_px is None else float(metres_per_px) ** 2 * sx * sy
     j = judge(sides, raw, p, (sx, sy), opposite=p.polarity != "both", px_area_m2=px_area_m2)
     note = "" if j.slicks else (f"no region {'darker' if p.polarity == 'dark' else 'brighter'} than the sea background "
                                 f"by >= {j.threshold:.3f} (noise {j.noise:.3f}) passed the decoy checks")
     return Detection(tuple(j.slicks), tuple(j.rejected), w, h, p.modality, j.threshold, j.noise, note, j.counts)
+
+
+def _swell_proof(smooth: np.ndarray, rel: np.ndarray, dropped: float, p: DetectorParams) -> np.ndarray:
+    """The contrast against the background fitted on k x k cell medians when the sea shows swell: its sea
+    side is bounded against either background (when the first fit rode the crests, only the second
+    shows it; that fit dropped many cells, so the second is tried only then or when the first is bounded)."""
+    bounded = bounded_texture(rel)
+    if not bounded and dropped <= 0.15:
+        return rel
+    bg = background(smooth, p.polarity, p.min_contrast, p.swell_cells)
+    rel_swell = (bg - smooth) / np.maximum(bg, 4.0)
+    return rel_swell if bounded or bounded_texture(rel_swell) else rel
 
 
 def slick_mask(detection: Detection) -> np.ndarray:
