@@ -8,7 +8,7 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 WEBSTAMP:= web/node_modules/.installed
 
-.PHONY: install test demo bench clean web sysdeps
+.PHONY: install test demo bench clean web sysdeps train-detector
 
 install: $(STAMP)
 
@@ -40,6 +40,12 @@ demo: install
 # results in out/bench, in the committed bench/results only with BENCH_SAVE=1 (make bench BENCH_SAVE=1)
 bench: install
 	$(BIN)/python -m bench $(BENCH_ARGS)
+
+# the oil segmenter for colour photos (scripts/train_detector.py): torch (CPU build) as the train extra, one
+# thread, nice; writes groundstation/perception/models/oil_segmenter.{onnx,json} and docs/img/segmenter_training.png
+train-detector: install
+	$(BIN)/pip install -q -e '.[train]'
+	OMP_NUM_THREADS=1 nice -n 10 $(BIN)/python scripts/train_detector.py
 
 clean:
 	rm -rf $(VENV) web/node_modules out

@@ -42,6 +42,12 @@ the constants come from the physics below and were checked on frames rendered by
 Measured on the 25 real photos of ``aerial-oilspillnet`` (docs/perception.md: four design
 variants, each evaluated once): mean IoU 0.16 against 0.25 for plain Otsu on grey. The target
 (Otsu + 0.15) is not met.
+
+:func:`detect_segmented` is the other detector of this modality: the trained segmenter
+(:mod:`groundstation.perception.segmenter`) turned into the same :class:`Detection` (outlines with
+holes, partial flags, no decoy rules). ``groundstation detect --modality oblique`` uses it by default
+(``--oblique-detector colour-axis`` for the one above); :func:`~groundstation.perception.detect.detect`
+keeps the colour-axis one, whose behaviour on the simulator's frames the tests pin down.
 """
 
 from __future__ import annotations
@@ -54,10 +60,12 @@ import numpy as np
 
 from groundstation.perception.background import normalised_smooth, sea_side_sigma
 from groundstation.perception.blobs import Blob
-from groundstation.perception.detection import Detection, Rejected
+from groundstation.perception.detection import Detection, PixelSlick, Rejected
 from groundstation.perception.judge import judge
 from groundstation.perception.outlines import component_polygons, to_full
 from groundstation.perception.params import DetectorParams
+from groundstation.perception.segmenter import Segmenter
+from groundstation.perception.segmenter import load as load_segmenter
 from groundstation.perception.threshold import noise_rel
 from groundstation.perception.working_image import decimate, flat_note
 
@@ -205,8 +213,48 @@ def _sky_rejections(sky: np.ndarray, scale: tuple[float, float]) -> list[Rejecte
             for rings in component_polygons(labels, blob, 0.0, 2.0)]
 
 
+def detect_segmented(img: np.ndarray, p: DetectorParams, segmenter: Segmenter | None = None) -> Detection:
+    """Slicks where the trained segmenter (:mod:`groundstation.perception.segmenter`) gives an oil
+    probability above one half: its logits upsampled to the working image, opened, components under
+    the minimum area dropped, outlines with holes scaled to full resolution, border ones partial."""
+    h, w = img.shape[:2]
+    empty = Detection((), (), w, h, p.modality)
+    if img.dtype != np.uint8:
+        return replace(empty, note=f"the segmenter needs an 8-bit colour or grey frame, got {img.dtype}")
+    small, sx, sy = decimate(img, p)
+    grey = small if small.ndim == 2 else cv2.cvtColor(small, cv2.COLOR_BGRA2GRAY if small.shape[2] == 4
+                                                      else cv2.COLOR_BGR2GRAY)
+    if (note := flat_note(grey.astype(np.float32), grey, img.dtype)):
+        return replace(empty, note=note)
+    seg = segmenter or load_segmenter()
+    logit = seg.logits(seg.blob(img))
+    sh, sw = small.shape[:2]
+    logit = cv2.resize(logit, (sw, sh), interpolation=cv2.INTER_LINEAR)
+    mask = (logit > 0.0).astype(np.uint8)
+    if p.open_px > 1:
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_px,) * 2))
+    prob = 1.0 / (1.0 + np.exp(-np.clip(logit, -30.0, 30.0)))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    slicks = []
+    for i in range(1, n):
+        x, y, bw, bh, area = (int(v) for v in stats[i])
+        if area < p.min_area_frac * sh * sw:
+            continue
+        confidence = float(prob[labels == i].mean())
+        blob = Blob(i, area, (x, y, bw, bh), confidence, 0.0, labels, prob)
+        partial = x == 0 or y == 0 or x + bw >= sw or y + bh >= sh
+        for rings in component_polygons(labels, blob, p.min_hole_frac * sh * sw, p.simplify_px):
+            poly = to_full(rings, sx, sy, grow=True)
+            if not poly.is_empty:
+                slicks.append(PixelSlick(poly, confidence, partial, float(poly.area)))
+    slicks.sort(key=lambda s: -s.area_px)
+    note = "" if slicks else ("no region the trained segmenter gives an oil probability above 0.5 "
+                              f"(largest probability {float(prob.max()):.2f}) over >= {p.min_area_frac:.1%} of the frame")
+    return Detection(tuple(slicks), (), w, h, p.modality, 0.5, math.nan, note, {"slick": len(slicks)})
+
+
 def detect_oblique(img: np.ndarray, p: DetectorParams) -> Detection:
-    """The ``oblique`` modality on a validated frame (see the module's docstring)."""
+    """The ``oblique`` modality's colour-axis detector on a validated frame (see the module's docstring)."""
     h, w = img.shape[:2]
     empty = Detection((), (), w, h, p.modality)
     if img.dtype != np.uint8:

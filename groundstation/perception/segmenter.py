@@ -1,0 +1,138 @@
+"""A trained oil segmenter for colour photos: a compact U-Net run through OpenCV's DNN module.
+
+The network (``models/oil_segmenter.onnx``, 1.7 MB of float32 weights) was trained from
+scratch by ``scripts/train_detector.py`` on the OilSpillNet training split (see
+``models/oil_segmenter.json``, its card: data hashes, seed, steps, validation figures, and
+docs/perception.md, "Trained segmenter"). It reads a BGR frame downscaled so its long side is
+``long_side`` pixels (each side a multiple of ``2 ** poolings``, from the card) and gives a per-pixel oil
+logit; the probability is upsampled back to the frame's size.
+
+Pure functions of (frame, network): :func:`to_blob` (the input the network was trained on;
+the training script uses the same function), :func:`probability`, :func:`segment`. The network
+is loaded once per process and model path by :func:`load` (cached). OpenCV's ``dnn.Net`` is not
+safe to share between threads, so :class:`Segmenter` serialises its calls with a lock.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from groundstation.errors import PerceptionError
+
+MODEL_DIR = Path(__file__).resolve().parent / "models"
+MODEL_PATH = MODEL_DIR / "oil_segmenter.onnx"
+#: Long side of the network's input unless the model card says otherwise.
+DEFAULT_LONG_SIDE = 160
+#: Probability above which a pixel is oil (the training script's Dice/BCE loss is calibrated around it).
+THRESHOLD = 0.5
+DEFAULT_MULTIPLE = 16
+
+
+def input_size(height: int, width: int, long_side: int = DEFAULT_LONG_SIDE,
+               multiple: int = DEFAULT_MULTIPLE) -> tuple[int, int]:
+    """(rows, cols) of the network input for a frame: long side about ``long_side``, aspect kept as
+    nearly as sides that are multiples of ``multiple`` allow."""
+    scale = long_side / max(height, width)
+    rows = max(multiple, int(round(height * scale / multiple)) * multiple)
+    cols = max(multiple, int(round(width * scale / multiple)) * multiple)
+    return rows, cols
+
+
+def as_bgr8(image: np.ndarray) -> np.ndarray:
+    """An 8-bit grey / BGR / BGRA frame as 8-bit BGR; anything else raises PerceptionError saying what it was."""
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.size == 0:
+        what = f"{image.dtype} array" if isinstance(image, np.ndarray) else type(image).__name__
+        raise PerceptionError(f"the segmenter needs an 8-bit grey, BGR or BGRA image, got {what}")
+    if image.ndim == 2:
+        return cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    if image.ndim == 3 and image.shape[2] == 4:
+        return cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+    if image.ndim == 3 and image.shape[2] == 3:
+        return image
+    raise PerceptionError(f"the segmenter needs an 8-bit grey, BGR or BGRA image, got shape {image.shape}")
+
+
+def to_blob(image: np.ndarray, long_side: int = DEFAULT_LONG_SIDE, multiple: int = DEFAULT_MULTIPLE) -> np.ndarray:
+    """The network's input: float32 NCHW (1, 3, rows, cols), BGR scaled to -0.5..0.5, downscaled by area
+    averaging (the training photos, 256 px, exactly so)."""
+    bgr = as_bgr8(image)
+    rows, cols = input_size(bgr.shape[0], bgr.shape[1], long_side, multiple)
+    if min(bgr.shape[0] / rows, bgr.shape[1] / cols) > 2.0:
+        # a large frame: bilinear to twice the input (cheap), then 2 x 2 area averaging (OpenCV's fast
+        # integer path); area averaging straight from 1288 x 964 costs about 10 ms, this under 1 ms
+        bgr = cv2.resize(bgr, (2 * cols, 2 * rows), interpolation=cv2.INTER_LINEAR)
+    small = cv2.resize(bgr, (cols, rows), interpolation=cv2.INTER_AREA)
+    return (small.astype(np.float32) * np.float32(1.0 / 255.0) - np.float32(0.5)).transpose(2, 0, 1)[None]
+
+
+@dataclass
+class Segmenter:
+    """A loaded network and its card; call :meth:`logits` (thread-safe)."""
+
+    net: Any
+    path: Path
+    card: dict[str, Any]
+    long_side: int = DEFAULT_LONG_SIDE
+    multiple: int = DEFAULT_MULTIPLE
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def blob(self, image: np.ndarray) -> np.ndarray:
+        """The network's input for one frame (:func:`to_blob` at this network's size)."""
+        return to_blob(image, self.long_side, self.multiple)
+
+    def logits(self, blob: np.ndarray) -> np.ndarray:
+        """(rows, cols) float32 logits for one (1, 3, rows, cols) blob."""
+        with self._lock:
+            self.net.setInput(blob)
+            out = self.net.forward()
+        return np.asarray(out, np.float32).reshape(blob.shape[2], blob.shape[3])
+
+
+@functools.lru_cache(maxsize=4)
+def load(path: str | Path = MODEL_PATH) -> Segmenter:
+    """The network at ``path`` (default: the shipped one) and its JSON card beside it, loaded once per process."""
+    path = Path(path)
+    if not path.is_file():
+        raise PerceptionError(f"the oil segmenter model {path} is missing: reinstall the package or run "
+                              "make train-detector")
+    try:
+        net = cv2.dnn.readNetFromONNX(str(path))
+    except cv2.error as exc:
+        raise PerceptionError(f"OpenCV cannot read the oil segmenter model {path}: {exc}") from exc
+    card_path = path.with_suffix(".json")
+    card = json.loads(card_path.read_text()) if card_path.is_file() else {}
+    return Segmenter(net, path, card, int(card.get("input_long_side_px", DEFAULT_LONG_SIDE)),
+                     int(card.get("input_multiple_px", DEFAULT_MULTIPLE)))
+
+
+def probability(image: np.ndarray, segmenter: Segmenter | None = None) -> np.ndarray:
+    """Per-pixel oil probability (float32 0..1) at the image's own size."""
+    seg = segmenter or load()
+    bgr = as_bgr8(image)
+    logit = seg.logits(seg.blob(bgr))
+    h, w = bgr.shape[:2]
+    full = cv2.resize(logit, (w, h), interpolation=cv2.INTER_LINEAR)
+    return (1.0 / (1.0 + np.exp(-np.clip(full, -30.0, 30.0)))).astype(np.float32)
+
+
+def segment(image: np.ndarray, segmenter: Segmenter | None = None, threshold: float = THRESHOLD) -> np.ndarray:
+    """The oil mask (uint8 0/1, the image's size): the logit upsampled, above the threshold's logit.
+
+    Thresholding the upsampled logit is the same as thresholding the probability, without the
+    exponential over every full-resolution pixel (the cost stays that of the small input).
+    """
+    seg = segmenter or load()
+    bgr = as_bgr8(image)
+    logit = seg.logits(seg.blob(bgr))
+    h, w = bgr.shape[:2]
+    cut = float(np.log(threshold / (1.0 - threshold)))
+    full = cv2.resize(logit, (w, h), interpolation=cv2.INTER_LINEAR)
+    return (full > cut).astype(np.uint8)
