@@ -7,6 +7,11 @@ in yellow with their kind) and ``DIR/summary.json`` (frames, detections, rejecti
 events, timing). Poses come from ``--pose`` (one fixed pose) or ``--telemetry`` (a
 ``.tlog`` / ``.ulg`` interpolated at each frame's time); without either, slicks are
 found in pixels only and ``slick.geojson`` is not written.
+
+Masks: for an image, ``DIR/mask.png``; for a folder of images, ``DIR/masks/<image stem>.png`` for every
+image (one progress line per image on stderr; an image that cannot be read or processed gets a line
+saying so and the batch goes on). Each mask is 8-bit, 0 or 255 (oil), the image's size: the slicks the
+modality reports, rasterised.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import argparse
 import json
 import logging
 import math
+import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -63,6 +69,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--modality", choices=("visible", "sar", "thermal", "oblique"), default="visible",
                    help="visible: nadir camera over open water; oblique: colour photo looking obliquely, "
                         "sky possible; sar; thermal (default: visible)")
+    p.add_argument("--oblique-detector", choices=("segmenter", "colour-axis"), default="segmenter",
+                   help="with --modality oblique: the trained segmenter (default) or the untrained colour-axis rules")
     p.add_argument("--polarity", choices=("dark", "bright", "both"), default=None,
                    help="oil darker or brighter than the sea (default: the modality's)")
     p.add_argument("--hfov-deg", "--hfov", type=float, default=None, metavar="DEG",
@@ -104,6 +112,7 @@ class _Run:
     best: tuple[float, int, Any, Any] = (-1.0, -1, None, None)
     notes: list[str] = field(default_factory=list)
     detect_s: float = 0.0
+    last: Any = None  # the Detection of the frame just processed (None when it failed)
 
     def problem(self, msg: str) -> None:
         if len(self.problems) < 50:
@@ -118,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
     from groundstation.perception.video import open_source
 
     params = params_for(args.modality, args.polarity)
+    segmented = params.modality == "oblique" and getattr(args, "oblique_detector", "segmenter") == "segmenter"
     if args.every < 1 or (args.max_frames is not None and args.max_frames < 1):
         raise InputError("--every and --max-frames must be at least 1")
     frame, fixed_pose = _fixed_pose(args.pose)
@@ -129,8 +139,11 @@ def run(args: argparse.Namespace) -> int:
     source = open_source(args.source, fps=args.fps)
     try:
         output_folder(args.out)
-    except InputError:
+        masks = _MaskWriter.for_source(source, args.out)
+    except (InputError, OSError) as exc:
         source.close()
+        if isinstance(exc, OSError):
+            raise write_error(Path(exc.filename or args.out), exc) from exc
         raise
     state = _Run()
     oil_map = fusion.empty_map(frame) if frame is not None else None
@@ -138,14 +151,16 @@ def run(args: argparse.Namespace) -> int:
     camera: CameraModel | None = None
     t_start = time.perf_counter()
     try:
-        for t, image in source:
+        for name, t, image in _named_frames(source, masks):
             state.frames += 1
             if (state.frames - 1) % args.every:
                 continue
             if camera is None:
                 camera = camera_for(image.shape[1], image.shape[0], args.hfov_deg)
             pose = _pose_at(t, fixed_pose, buffer, args.time_offset_s, state)
-            result = _process(image, t, pose, camera, params, frame, state)
+            result = _process(image, t, pose, camera, params, frame, state, segmented)
+            if masks is not None:
+                masks.write(name, image, state.last)
             if result is not None and oil_map is not None and pose is not None:
                 oil_map = fusion.fuse(oil_map, result, pose, camera, key=f"{source.name}:{state.frames - 1}",
                                       params=fusion.FusionParams(cell_m=oil_map.cell_m))
@@ -253,17 +268,21 @@ def _pose_at(t: float, fixed: CameraPose | None, buffer: Any, offset_s: float, s
 
 
 def _process(image: np.ndarray, t: float, pose: CameraPose | None, camera: CameraModel, params: Any,
-             frame: LocalFrame | None, state: _Run) -> Spill | None:
+             frame: LocalFrame | None, state: _Run, segmented: bool = False) -> Spill | None:
     """Detect (and georeference) one frame; per-frame failures are recorded, never raised."""
     from groundstation.perception.detect import detect
     from groundstation.perception.fusion import georeference
+    from groundstation.perception.oblique import detect_segmented
+    from groundstation.perception.working_image import check_frame
 
     t0 = time.perf_counter()
+    state.last = None
     try:
-        det = detect(image, params=params)
+        det = detect_segmented(check_frame(image), params) if segmented else detect(image, params=params)
     except PerceptionError as exc:
         state.problem(f"frame at t={t:.2f} s: {exc}")
         return None
+    state.last = det
     state.detect_s += time.perf_counter() - t0
     state.processed += 1
     for kind, n in det.counts.items():
@@ -286,6 +305,74 @@ def _process(image: np.ndarray, t: float, pose: CameraPose | None, camera: Camer
         return None
     state.georeferenced += 1
     return spill
+
+
+@dataclass
+class _MaskWriter:
+    """Writes each frame's slick mask (0/255, the frame's size): DIR/mask.png for an image,
+    DIR/masks/<stem>.png for a folder, with a progress line per image on stderr."""
+
+    folder: Path
+    single: bool
+    total: int
+    done: int = 0
+    names: set[str] = field(default_factory=set)
+
+    @classmethod
+    def for_source(cls, source: Any, out: Path) -> _MaskWriter | None:
+        from groundstation.perception.video import FolderSource, ImageSource
+
+        if isinstance(source, ImageSource):
+            return cls(out, True, 1)
+        if isinstance(source, FolderSource):
+            (out / "masks").mkdir(exist_ok=True)
+            return cls(out / "masks", False, len(source.files))
+        return None
+
+    def skipped(self, path: Path, why: str) -> None:
+        self.done += 1
+        print(f"[{self.done}/{self.total}] {path.name}: {why}; skipped, no mask", file=sys.stderr, flush=True)
+
+    def write(self, name: str, image: Any, det: Any) -> None:
+        import cv2
+        import numpy as np
+
+        from groundstation.perception.detect import slick_mask
+
+        self.done += 1
+        if det is None:
+            print(f"[{self.done}/{self.total}] {name}: could not be processed (see summary.json problems); no mask",
+                  file=sys.stderr, flush=True)
+            return
+        stem = Path(name).stem
+        file_name = "mask.png" if self.single else f"{stem if stem not in self.names else name}.png"
+        self.names.add(stem)
+        mask = slick_mask(det) * np.uint8(255)
+        path = self.folder / file_name
+        if not cv2.imwrite(str(path), mask):
+            raise write_error(path, OSError(f"OpenCV could not write {path}"))
+        if not self.single:
+            print(f"[{self.done}/{self.total}] {name}: {len(det.slicks)} slick(s), {np.count_nonzero(mask) / mask.size:.1%} "
+                  f"of the image oil -> {path}", file=sys.stderr, flush=True)
+
+
+def _named_frames(source: Any, masks: _MaskWriter | None) -> Any:
+    """(name, t, frame) of a source: a folder's files one by one (an unreadable one is reported and
+    skipped), an image's file name, ``frame_N`` for the frames of a video or stream."""
+    from groundstation.perception.video import FolderSource, read_image
+
+    if isinstance(source, FolderSource):
+        for i, path in enumerate(source.files):
+            image = read_image(path, source.events)
+            if image is None:
+                if masks is not None:
+                    masks.skipped(path, "not an image OpenCV can decode")
+                continue
+            yield path.name, i / source.fps, image
+        return
+    label = getattr(source, "path", None)
+    for i, (t, image) in enumerate(source):
+        yield (Path(label).name if label is not None and i == 0 else f"frame_{i}"), t, image
 
 
 def _final_spill(single: list[Spill], oil_map: Any) -> Spill | None:
@@ -369,7 +456,9 @@ def _write_outputs(args: argparse.Namespace, state: _Run, spill: Spill | None, c
     elif args.pose is None and args.telemetry is None:
         state.problem("no --pose or --telemetry: slicks found in pixels only, slick.geojson not written")
     summary = {
-        "source": str(args.source), "modality": modality, "frames_read": state.frames,
+        "source": str(args.source), "modality": modality,
+        "detector": getattr(args, "oblique_detector", "segmenter") if modality == "oblique" else "rules",
+        "frames_read": state.frames,
         "frames_processed": state.processed, "frames_georeferenced": state.georeferenced,
         "frames_with_slicks": state.with_slicks, "overlay_frame": best_index,
         "slicks": [] if spill is None else [
