@@ -22,6 +22,7 @@ from shapely.geometry import MultiPolygon
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.common import SHARED, write_result  # noqa: E402
+from groundstation.errors import PerceptionError  # noqa: E402
 from groundstation.geo import leixoes  # noqa: E402
 from groundstation.model import CameraModel, CameraPose  # noqa: E402
 from groundstation.perception import camera as cam  # noqa: E402
@@ -107,6 +108,29 @@ def decoys(n_frames: int = 200, first_seed: int = 0) -> dict[str, Any]:
             "min_iou": round(min(ious), 4), "mean_iou": round(float(np.mean(ious)), 4), "frame_px": "320x240"}
 
 
+def sea_state() -> dict[str, Any]:
+    """Issue 12: tests/perception/flat_sea.py's grid (3 seas x 3 oils x 9 poses, swell 3-8 m, 10-15 grey levels):
+    georeferenced IoU per sea, with the pixels' size known (``metres_per_px``) and in pixels alone."""
+    from tests.perception import flat_sea as fs
+    from tests.perception import test_sea_state as grid
+
+    out: dict[str, Any] = {}
+    cases = []
+    for i in range(27):
+        sea, oil, pose, swell = grid._case(i)
+        scene, truth = grid._scene(i, sea, oil, pose, swell)
+        cases.append((sea, pose, fs.render(scene, pose, grid.CAMERA, seed=i), truth))
+    for name, with_gsd in (("with_metres_per_px", True), ("pixels_only", False)):
+        per: dict[str, list[float]] = {}
+        for sea, pose, img, truth in cases:
+            det = detect(img, metres_per_px=cam.ground_sample_distance_m(pose, grid.CAMERA) if with_gsd else None)
+            iou = spill_iou(georeference(det, pose, grid.CAMERA, leixoes()).geometry, MultiPolygon([truth]))
+            per.setdefault(sea, []).append(iou)
+        out[name] = {sea: {"min_iou": round(min(v), 4), "mean_iou": round(float(np.mean(v)), 4),
+                           "iou_ge_0.9": int(sum(x >= 0.9 for x in v)), "cases": len(v)} for sea, v in per.items()}
+    return out
+
+
 AERIAL_MODALITY = "oblique"  # the one modality chosen for that set: colour photos looking obliquely, sky possible
 
 
@@ -114,9 +138,14 @@ def _scores(pairs: list[tuple[str, np.ndarray, np.ndarray]], modalities: tuple[s
     """Per set: mean IoU of each modality, of plain Otsu on grey (dark class) and of predicting every pixel,
     all measured in this run; per-image IoUs of the first modality and of Otsu."""
     ious: dict[str, list[float]] = {m: [] for m in (*modalities, "otsu", "all_pixels")}
+    errors: dict[str, str] = {}
     for _, img, mask in pairs:
         for m in modalities:
-            ious[m].append(_iou(slick_mask(detect(img, m)) > 0, mask))
+            try:
+                ious[m].append(_iou(slick_mask(detect(img, m)) > 0, mask))
+            except PerceptionError as exc:  # e.g. a modality whose model file is not there: say so, measure the rest
+                errors[m] = str(exc)
+                ious[m].append(math.nan)
         ious["otsu"].append(_iou(otsu_baseline_mask(img) > 0, mask))
         ious["all_pixels"].append(_iou(np.ones_like(mask), mask))
     mean = {k: round(float(np.mean(v)), 4) for k, v in ious.items()}
@@ -125,6 +154,8 @@ def _scores(pairs: list[tuple[str, np.ndarray, np.ndarray]], modalities: tuple[s
                            "otsu_mean_iou": mean["otsu"], "gain": round(mean[main] - mean["otsu"], 4),
                            "all_pixels_mean_iou": mean["all_pixels"]}
     out.update({f"{m}_mean_iou": mean[m] for m in modalities[1:]})
+    if errors:
+        out["errors"] = errors
     out["per_image"] = {name: {main: round(ious[main][i], 4), "otsu": round(ious["otsu"][i], 4)}
                         for i, (name, _, _) in enumerate(pairs)}
     return out
@@ -207,8 +238,11 @@ def speed() -> dict[str, Any]:
 
         threads = cv2.getNumThreads()
         row = {"detect_georef_fps": round(best_rate(ours), 1),
-               "reference_otsu_contours_fps": round(best_rate(reference), 1),
-               "oblique_detect_georef_fps": round(best_rate(oblique), 1)}
+               "reference_otsu_contours_fps": round(best_rate(reference), 1)}
+        try:
+            row["oblique_detect_georef_fps"] = round(best_rate(oblique), 1)
+        except PerceptionError as exc:
+            row["oblique_error"] = str(exc)
         cv2.setNumThreads(1)
         row.update({"one_thread_detect_georef_fps": round(best_rate(ours), 1),
                     "one_thread_detect_georef_fps_per_cpu_second": round(best_rate(ours, clock=time.process_time), 1),
@@ -264,7 +298,8 @@ def drone_video() -> dict[str, Any]:
 
 def main() -> None:
     results = {"georeferencing": georeferencing(), "decoys": decoys(),
-               "decoys_held_out_seeds_600_999": decoys(400, first_seed=600), "real_images": real_images(),
+               "decoys_held_out_seeds_600_999": decoys(400, first_seed=600), "sea_state": sea_state(),
+               "real_images": real_images(),
                "speed": speed(), **render_speed(), "drone_video": drone_video()}
     for k, v in results.items():
         print(k, v if k != "georeferencing" else {kk: vv for kk, vv in v.items() if kk != "cases"})
