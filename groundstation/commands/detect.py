@@ -267,6 +267,18 @@ def _pose_at(t: float, fixed: CameraPose | None, buffer: Any, offset_s: float, s
         return None
 
 
+def _gsd(pose: CameraPose | None, camera: CameraModel | None) -> float | None:
+    """The frame's ground sample distance when its pose is known (lets the detector tell a slick from a hull)."""
+    from groundstation.perception.camera import ground_sample_distance_m
+
+    if pose is None or camera is None:
+        return None
+    try:
+        return ground_sample_distance_m(pose, camera)
+    except GroundStationError:
+        return None
+
+
 def _process(image: np.ndarray, t: float, pose: CameraPose | None, camera: CameraModel, params: Any,
              frame: LocalFrame | None, state: _Run, segmented: bool = False) -> Spill | None:
     """Detect (and georeference) one frame; per-frame failures are recorded, never raised."""
@@ -278,7 +290,8 @@ def _process(image: np.ndarray, t: float, pose: CameraPose | None, camera: Camer
     t0 = time.perf_counter()
     state.last = None
     try:
-        det = detect_segmented(check_frame(image), params) if segmented else detect(image, params=params)
+        det = detect_segmented(check_frame(image), params) if segmented else detect(
+            image, params=params, metres_per_px=_gsd(pose, camera))
     except PerceptionError as exc:
         state.problem(f"frame at t={t:.2f} s: {exc}")
         return None

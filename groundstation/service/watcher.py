@@ -92,7 +92,13 @@ class FrameResult:
 def analyse_frame(frame: np.ndarray, pose: CameraPose | None, camera: CameraModel, enu: LocalFrame,
                   modality: str = "visible") -> FrameResult:
     """Runs in the executor: detect, georeference (when the pose allows) and draw the overlay."""
-    detection = detect(frame, modality)
+    gsd = None
+    if pose is not None:
+        try:
+            gsd = cam.ground_sample_distance_m(pose, camera)  # lets the detector tell a slick from a hull
+        except GroundStationError:
+            gsd = None
+    detection = detect(frame, modality, metres_per_px=gsd)
     slick: Spill | None = None
     footprint = None
     if pose is not None:
