@@ -11,7 +11,7 @@ from groundstation.errors import InputError
 from groundstation.model import BorderParams, BorderPlan, Spill, VehicleProfile
 from groundstation.planning.border.oil import OilIndex
 from groundstation.planning.border.offset import nearest_index, offset_loops_indexed, offset_plan
-from groundstation.planning.border.plan import plan_border
+from groundstation.planning.border.plan import plan_border, within_item_limit
 
 
 def split_arcs(loop_xy: np.ndarray, n_arcs: int) -> list[np.ndarray]:
@@ -59,12 +59,21 @@ def plan_asv_team(spill: Spill, asvs: Sequence[VehicleProfile], params: BorderPa
     first, then by least load), each entered at its waypoint nearest the ASV; with fewer
     loops, loops are cut into open arcs of equal length (longest loops get the most ASVs)
     and each ASV gets the arc that starts nearest it. The potential-field methods have no
-    split: every ASV runs its own loop from its start.
+    split: every ASV runs its own loop from its start. Each plan fits the autopilot's item limit
+    (:func:`~groundstation.planning.border.plan.within_item_limit`: planned at a wider spacing when it
+    would not, with a sentence in ``metrics["warnings"]``).
     """
     if len(asvs) != len(starts_enu) or not asvs:
         raise InputError(f"{len(asvs)} ASVs but {len(starts_enu)} start positions; give one start per ASV")
     if params.method != "offset" or len(asvs) == 1:
-        return tuple(plan_border(spill, a, params, s) for a, s in zip(asvs, starts_enu))
+        return tuple(within_item_limit(lambda p: (plan_border(spill, a, p, s),), params)[0]
+                     for a, s in zip(asvs, starts_enu))
+    return within_item_limit(lambda p: _offset_team(spill, asvs, p, starts_enu), params)
+
+
+def _offset_team(spill: Spill, asvs: Sequence[VehicleProfile], params: BorderParams,
+                 starts_enu: Sequence[tuple[float, float]]) -> tuple[BorderPlan, ...]:
+    """The offset method's loops shared between several ASVs (whole loops, or arcs)."""
     t0 = time.perf_counter()
     radius_m = max(a.turn_radius_m for a in asvs)
     loops, pushed_m, index = offset_loops_indexed(spill.geometry, params, radius_m, starts_enu[0])

@@ -1,6 +1,8 @@
 """The exact offset planner (pure): one loop per group of slicks at kappa, waypoints placed, plan assembled.
 
-Loops that admit no placement at kappa are pushed out by the least that will do.
+Loops that admit no placement at kappa are pushed out by the least that will do. Several loops
+are flown in turn (:func:`flight_sequence`): every transit is at least the spacing long and keeps
+the clearance, by construction (nearest waypoints from a scipy k-d tree: n log n, not n^2).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from shapely.geometry.base import BaseGeometry
 
 from groundstation.errors import GeometryError, PlanningError
 from groundstation.model import BorderParams, BorderPlan, Spill, VehicleProfile
+from groundstation.planning import progress
 from groundstation.planning.border.aim import aim_angles_deg, border_waypoints
 from groundstation.planning.border.oil import (SIMPLIFY_FRACTION, OilIndex, densify_ring, offset_loops, offset_region,
                                                oil_outline, region_rings)
@@ -38,24 +41,26 @@ def nearest_index(ring_xy: np.ndarray, xy: tuple[float, float]) -> int:
 
 
 def _ring_waypoints(ring_xy: np.ndarray, oil: OilIndex, offset_m: float, params: BorderParams,
-                    near_xy: tuple[float, float]) -> np.ndarray | None:
+                    near_xy: tuple[float, float], stage: str = "ASV loop") -> np.ndarray | None:
     """Waypoints on one offset ring at ``offset_m`` from the oil, or None."""
     ring = densify_ring(ring_xy, min(1.0, RING_STEP_FRACTION * params.border_offset_m))
     return place_loop_waypoints(ring, oil, nearest_index(ring, near_xy), params.spacing_m,
-                                0.5 * params.border_offset_m * LEG_CLEARANCE_MARGIN, offset_m)
+                                0.5 * params.border_offset_m * LEG_CLEARANCE_MARGIN, offset_m, stage)
 
 
 def _loop_waypoints(group: BaseGeometry, ring_xy: np.ndarray, oil: OilIndex, params: BorderParams,
-                    turn_radius_m: float, near_xy: tuple[float, float]) -> tuple[np.ndarray, float]:
+                    turn_radius_m: float, near_xy: tuple[float, float],
+                    stage: str = "ASV loop") -> tuple[np.ndarray, float]:
     """The loop round one group of slicks on its kappa ring, pushed outward only when no placement exists."""
     kappa = params.border_offset_m
-    wps = _ring_waypoints(ring_xy, oil, kappa, params, near_xy)
+    wps = _ring_waypoints(ring_xy, oil, kappa, params, near_xy, stage)
     if wps is not None:
         return wps, 0.0
     pushes_m = sorted({round(f * size, 3) for f in PUSH_OUT_FRACTIONS for size in (kappa, params.spacing_m)})
     for push_m in pushes_m:
         rings = offset_loops(group, kappa + push_m, turn_radius_m, params.clockwise, simplify_m=0.0)
-        wps = _ring_waypoints(rings[0], oil, kappa + push_m, params, near_xy) if len(rings) == 1 else None
+        wps = (_ring_waypoints(rings[0], oil, kappa + push_m, params, near_xy, f"{stage} pushed {push_m:g} m")
+               if len(rings) == 1 else None)
         if wps is not None:
             return wps, push_m
     raise PlanningError(f"no ASV loop with waypoints >= {params.spacing_m:g} m apart keeps "
@@ -103,8 +108,10 @@ def offset_loops_indexed(oil: BaseGeometry, params: BorderParams, turn_radius_m:
     loops: list[np.ndarray] = []
     pushed = 0.0
     here = start_enu
-    for group, ring in _order_groups(_groups(simple, params, turn_radius_m), start_enu):
-        wps, extra = _loop_waypoints(group, ring, index, params, turn_radius_m, here)
+    groups = _order_groups(_groups(simple, params, turn_radius_m), start_enu)
+    for k, (group, ring) in enumerate(groups):
+        wps, extra = _loop_waypoints(group, ring, index, params, turn_radius_m, here,
+                                     f"ASV loop {k + 1}/{len(groups)}" if len(groups) > 1 else "ASV loop")
         loops.append(wps)
         pushed = max(pushed, extra)
         here = (float(wps[0, 0]), float(wps[0, 1]))
@@ -153,36 +160,149 @@ def _oil_per_loop(oil: BaseGeometry, loops: Sequence[np.ndarray]) -> list[BaseGe
     return out
 
 
-def flight_sequence(loops: Sequence[np.ndarray], oil: OilIndex,
-                    min_clearance_m: float) -> tuple[np.ndarray, np.ndarray]:
+# ----------------------------------------------------------------------------- several loops in flight order
+
+#: Entry candidates per exit waypoint tried first (the nearest ones); all of them if none of these will do.
+NEAREST_ENTRIES = 16
+#: Then this many; all only while the exits x entries table stays under MAX_PAIRS entries (memory).
+MORE_ENTRIES = 256
+MAX_PAIRS = 4_000_000
+#: Candidate transits whose clearance is checked in one index query, and at most per tier (cheapest first):
+#: a long transit over a big slick costs much to check, and a loop pair with none clear among the
+#: cheapest few thousand is left for a way round through other loops.
+CLEARANCE_BATCH = 512
+MAX_CHECKED = 2048
+
+
+def flight_sequence(loops: Sequence[np.ndarray], oil: OilIndex, min_clearance_m: float,
+                    spacing_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """All waypoints in flight order, and per waypoint whether the leg leaving it is sprayed.
 
     A single loop is returned as is (closed implicitly: its last leg returns to the first
-    waypoint). With several loops each one is closed explicitly (its first waypoint repeated)
-    before the transit; when the straight transit would pass closer than ``min_clearance_m``
-    to oil, the ASV first carries on round the loop it has just finished to the waypoint
-    nearest the next loop, and the next loop is entered at its waypoint nearest that one.
-    Transit legs (and that second pass) are not sprayed.
+    waypoint). With several loops the first is flown first, each one closed explicitly (its
+    first waypoint repeated), and the others are visited depth first: next comes the nearest
+    loop not yet flown that a transit reaches from the loop the ASV is on - the cheapest
+    (carry-on distance round that loop + transit length) leg at least ``spacing_m`` long
+    keeping ``min_clearance_m`` from oil - entered at that transit's end. Where no such loop
+    is left, the ASV goes back the way it came (along the transit it arrived by, after
+    carrying on round the loop to where it entered it) and looks again from there. Transits,
+    carry-on passes and the way back are not sprayed.
     """
     if len(loops) == 1:
         return np.asarray(loops[0]), np.ones(len(loops[0]), dtype=bool)
-    runs: list[np.ndarray] = []
-    spray: list[np.ndarray] = []
-    current = np.asarray(loops[0])
-    for nxt in loops[1:]:
-        nxt = np.asarray(nxt)
-        runs.append(np.vstack([current, current[:1]]))
-        spray.append(np.r_[np.ones(len(current), dtype=bool), False])
-        if not oil.legs_clear(current[0], nxt[:1], min_clearance_m)[0]:
-            gap = np.hypot(*(current[:, None, :] - nxt[None, :, :]).T).T.min(axis=1)
-            exit_i = int(np.argmin(gap))
-            runs.append(current[1:exit_i + 1])
-            spray.append(np.zeros(exit_i, dtype=bool))
-            nxt = np.roll(nxt, -int(np.argmin(np.hypot(*(nxt - current[exit_i]).T))), axis=0)
-        current = nxt
-    runs.append(np.vstack([current, current[:1]]))
-    spray.append(np.r_[np.ones(len(current), dtype=bool), False])
-    return np.vstack(runs), np.concatenate(spray)
+    flight = _Flight([np.asarray(lp) for lp in loops], oil, min_clearance_m, spacing_m)
+    return flight.fly()
+
+
+class _Flight:
+    """The depth-first visit of the loops (local working state of :func:`flight_sequence`)."""
+
+    def __init__(self, loops: list[np.ndarray], oil: OilIndex, clear_m: float, spacing_m: float) -> None:
+        self.loops, self.oil, self.clear_m, self.spacing_m = loops, oil, clear_m, spacing_m
+        self.runs: list[np.ndarray] = []
+        self.spray: list[np.ndarray] = []
+        self.entry: dict[int, int] = {0: 0}
+        #: per loop reached by a transit: (the loop it came from, the waypoint it left that loop at)
+        self.came_from: dict[int, tuple[int, int]] = {}
+
+    def fly(self) -> tuple[np.ndarray, np.ndarray]:
+        self._circuit(0)
+        path, here = [0], 0  # the loops from the first to the one the ASV is on; its waypoint index there
+        while len(self.entry) < len(self.loops):
+            progress.report("ASV transits", len(self.entry) - 1, len(self.loops) - 1)
+            hop = self._next_hop(path[-1], here)
+            if hop is not None:
+                target, exit_i, entry_j = hop
+                self._carry(path[-1], here, exit_i)
+                self.came_from[target] = (path[-1], exit_i)
+                self.entry[target] = entry_j
+                self._circuit(target)
+                path.append(target)
+                here = entry_j
+                continue
+            if len(path) == 1:
+                raise PlanningError(
+                    f"no transit between some of the ASV's loops is at least {self.spacing_m:g} m long and keeps "
+                    f"{self.clear_m:.1f} m from the oil; plan those slicks separately or raise --border-offset-m")
+            loop = path.pop()
+            self._carry(loop, here, self.entry[loop])
+            parent, parent_i = self.came_from[loop]
+            self._append(self.loops[parent][parent_i:parent_i + 1], sprayed=False)
+            here = parent_i
+        return np.vstack(self.runs), np.concatenate(self.spray)
+
+    def _append(self, xy: np.ndarray, sprayed: bool) -> None:
+        if len(xy):
+            self.runs.append(xy)
+            self.spray.append(np.full(len(xy), sprayed))
+
+    def _circuit(self, k: int) -> None:
+        """Loop k flown once round from its entry, closed (entry repeated), sprayed except the closing point."""
+        loop = np.roll(self.loops[k], -self.entry[k], axis=0)
+        self._append(loop, sprayed=True)
+        self._append(loop[:1], sprayed=False)
+
+    def _carry(self, k: int, start_i: int, end_i: int) -> None:
+        """Round loop k (unsprayed) from waypoint ``start_i`` (where the ASV is) on to ``end_i``."""
+        n = len(self.loops[k])
+        steps = (end_i - start_i) % n
+        self._append(self.loops[k][(start_i + 1 + np.arange(steps)) % n], sprayed=False)
+
+    def _next_hop(self, k: int, here: int) -> tuple[int, int, int] | None:
+        """(loop, exit index on loop k, entry index on it) of the nearest unvisited loop reachable, or None."""
+        from scipy.spatial import cKDTree
+
+        current = np.roll(self.loops[k], -here, axis=0)
+        todo = [m for m in range(len(self.loops)) if m not in self.entry]
+        gaps = [float(cKDTree(self.loops[m]).query(current, k=1)[0].min()) for m in todo]
+        for m in np.argsort(gaps, kind="stable"):
+            found = transit(current, self.loops[todo[int(m)]], self.oil, self.clear_m, self.spacing_m)
+            if found is not None:
+                return todo[int(m)], (found[0] + here) % len(current), found[1]
+        return None
+
+
+def transit(current: np.ndarray, nxt: np.ndarray, oil: OilIndex, min_clearance_m: float,
+            spacing_m: float) -> tuple[int, int] | None:
+    """(exit index in ``current``, entry index in ``nxt``) of a cheap clear transit >= the spacing, or None.
+
+    Candidates (each exit waypoint with its nearest entries) are checked shortest first, a batch at
+    a time; of the first batch holding clear ones, the cheapest (carry-on from ``current[0]`` +
+    transit) is taken.
+    """
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(nxt)
+    for k in _entry_tiers(len(current), len(nxt)):
+        dist, entry = tree.query(current, k=k)
+        dist, entry = np.asarray(dist).reshape(len(current), -1), np.asarray(entry).reshape(len(current), -1)
+        carried = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(current, axis=0).T))])
+        exits = np.repeat(np.arange(len(current)), dist.shape[1])
+        cost = (carried[:, None] + dist).ravel()
+        usable = dist.ravel() >= spacing_m
+        # shortest transits first (cheap to check, and most likely clear); the cheapest clear one of a batch wins
+        order = np.flatnonzero(usable)[np.argsort(dist.ravel()[usable], kind="stable")]
+        for batch in range(0, min(len(order), MAX_CHECKED), CLEARANCE_BATCH):
+            pick = order[batch:batch + CLEARANCE_BATCH]
+            i, j = exits[pick], entry.ravel()[pick]
+            clear = ~oil.surely_near(current[i], nxt[j], min_clearance_m)
+            if clear.any():
+                clear[clear] = oil.legs_clear(current[i[clear]], nxt[j[clear]], min_clearance_m)
+            if clear.any():
+                best = int(np.flatnonzero(clear)[np.argmin(cost[pick][clear])])
+                return int(i[best]), int(j[best])
+    return None
+
+
+def _entry_tiers(n_exits: int, n_entries: int) -> list[int]:
+    """How many nearest entries per exit to try, in turn."""
+    tiers = {min(NEAREST_ENTRIES, n_entries), min(MORE_ENTRIES, n_entries)}
+    if n_exits * n_entries <= MAX_PAIRS:
+        tiers.add(n_entries)
+    return sorted(tiers)
+
+
+# ----------------------------------------------------------------------------- the plan
 
 
 def plan_offset(spill: Spill, asv: VehicleProfile, params: BorderParams,
@@ -197,7 +317,8 @@ def offset_plan(spill: Spill, asv: VehicleProfile, params: BorderParams, loops: 
                 index: OilIndex, pushed_m: float, t0: float, closed: bool = True) -> BorderPlan:
     """Assemble the BorderPlan of offset loops (or, ``closed`` False, of one open arc)."""
     if closed:
-        sequence, spray = flight_sequence(loops, index, 0.5 * params.border_offset_m)
+        sequence, spray = flight_sequence(loops, index, 0.5 * params.border_offset_m * LEG_CLEARANCE_MARGIN,
+                                          params.spacing_m)
     else:
         sequence = np.asarray(loops[0])
         spray = np.r_[np.ones(len(sequence) - 1, dtype=bool), False]

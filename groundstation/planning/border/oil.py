@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import shapely
@@ -80,6 +80,8 @@ class OilIndex:
     shape: BaseGeometry
     #: how far the indexed outline may lie inside the true oil (simplification tolerance), metres
     tolerance_m: float = 0.0
+    #: buffers of the oil by a distance, computed once each (:meth:`surely_near`)
+    _buffers: dict[float, BaseGeometry] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def build(cls, oil: BaseGeometry, tolerance_m: float = 0.0) -> OilIndex:
@@ -99,6 +101,19 @@ class OilIndex:
         clear = np.ones(len(end), dtype=bool)
         clear[near] = False
         return clear
+
+    def surely_near(self, start_xy: np.ndarray, end_xy: np.ndarray, distance_m: float) -> np.ndarray:
+        """Per leg, True when it certainly comes within ``distance_m`` of the oil (a quick test for long legs).
+
+        It meets the oil's buffer, whose polygonal arcs lie inside the true offset; False says nothing.
+        """
+        if distance_m not in self._buffers:
+            buffered = self.shape.buffer(distance_m)
+            shapely.prepare(buffered)
+            self._buffers[distance_m] = buffered
+        end = np.asarray(end_xy, float).reshape(-1, 2)
+        start = np.broadcast_to(np.asarray(start_xy, float).reshape(-1, 2), end.shape)
+        return shapely.intersects(self._buffers[distance_m], shapely.linestrings(np.stack([start, end], axis=1)))
 
     def nearest_oil_xy(self, xy: np.ndarray) -> np.ndarray:
         """(N, 2) nearest point of the oil boundary to each (x, y)."""

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import shapely
 
+from groundstation.planning import progress
 from groundstation.planning.border.oil import OilIndex, outward_normals
 from groundstation.planning.border.walk import Blocked, RingWalk, Route, Unclosed, chord_candidates, leg_ok, legs_ok
 
@@ -24,8 +25,20 @@ def _next_index(walk: RingWalk, route: Route, check: bool) -> int | None:
         return None
     if not check or legs_ok(walk, cur_i, cand[:1], cur_xy, walk.ring[cand[:1]])[0]:
         return int(cand[0])
-    ok = np.flatnonzero(legs_ok(walk, cur_i, cand[1:], cur_xy, walk.ring[cand[1:]]))
-    return int(cand[1 + ok[0]]) if len(ok) else -1
+    rest = cand[1::_check_stride(walk)]
+    ok = np.flatnonzero(legs_ok(walk, cur_i, rest, cur_xy, walk.ring[rest]))
+    return int(rest[ok[0]]) if len(ok) else -1
+
+
+#: At most about this many candidate ends (or slides) of a leg are checked per window of ring points:
+#: all of them at the usual spacing (30 m on a 1 m ring: 45 per window), every k-th at a wide one, so
+#: a step of the walk costs the same whatever the spacing.
+CHECKS_PER_WINDOW = 48
+
+
+def _check_stride(walk: RingWalk) -> int:
+    """Ring points between the candidates checked: 1 up to CHECKS_PER_WINDOW per window."""
+    return max(1, -(-walk.window // CHECKS_PER_WINDOW))
 
 
 def _repair(walk: RingWalk, route: Route) -> int | None:
@@ -34,7 +47,8 @@ def _repair(walk: RingWalk, route: Route) -> int | None:
         return -1
     prev_i = route.idx[-2]
     prev_xy = route.xy(walk, prev_i)
-    shifts = np.arange(route.idx[-1] + 1, min(len(walk.ring) - 1, route.idx[-1] + 2 * walk.window))
+    shifts = np.arange(route.idx[-1] + 1, min(len(walk.ring) - 1, route.idx[-1] + 2 * walk.window),
+                       _check_stride(walk))
     shifts = shifts[np.hypot(*(walk.ring[shifts] - prev_xy).T) >= walk.spacing_m]
     shifts = shifts[legs_ok(walk, prev_i, shifts, prev_xy, walk.ring[shifts])]
     quick = _first_clear_shift(walk, shifts)
@@ -122,6 +136,8 @@ def _close_loop(walk: RingWalk, route: Route) -> bool:
     return False
 
 
+#: The walk reports its progress (ring points behind it) every this many steps.
+PROGRESS_EVERY = 64
 #: New legs of a walk are verified against the oil in batches of this many.
 VERIFY_BATCH = 24
 
@@ -146,8 +162,11 @@ def _walk_loop(walk: RingWalk) -> Route:
     bend), then moves the next one off the ring (:func:`_push_next`). Raises ``Blocked``
     where even that fails.
     """
-    route, verified, careful_until = Route([0], {}), 0, -1
+    route, verified, careful_until, step = Route([0], {}), 0, -1, 0
     while True:
+        step += 1
+        if step % PROGRESS_EVERY == 0:
+            progress.report(walk.stage, route.idx[-1], len(walk.ring) - 1)
         cur = route.idx[-1]
         nxt = _next_index(walk, route, cur <= careful_until)
         if nxt == -1:
@@ -213,7 +232,7 @@ def _even_walk(walk: RingWalk, failed: Route) -> Route:
 
 
 def place_loop_waypoints(ring_xy: np.ndarray, oil: OilIndex, start_index: int, spacing_m: float,
-                         min_clearance_m: float, ring_offset_m: float) -> np.ndarray | None:
+                         min_clearance_m: float, ring_offset_m: float, stage: str = "ASV loop") -> np.ndarray | None:
     """Waypoints on a closed ring starting at ``start_index``: legs >= spacing and >= min clearance.
 
     ``ring_offset_m`` is the ring's distance from the oil. A greedy chord walk
@@ -230,7 +249,7 @@ def place_loop_waypoints(ring_xy: np.ndarray, oil: OilIndex, start_index: int, s
         ring = np.roll(ring_xy, -(start_index + shift), axis=0)
         normals = outward_normals(ring, bool(clockwise))
         walk = RingWalk(np.vstack([ring, ring[:1]]), np.vstack([normals, normals[:1]]), spacing_m,
-                        min_clearance_m, oil, window, ring_offset_m)
+                        min_clearance_m, oil, window, ring_offset_m, stage)
         try:
             return _best_walk(walk).points(walk)
         except Blocked:

@@ -25,6 +25,8 @@ class RingWalk:
     window: int
     #: every ring point is at least this far from the oil (the ring's offset), metres
     ring_offset_m: float
+    #: what progress reports call this walk (e.g. "ASV loop 3/12")
+    stage: str = "ASV loop"
 
 
 @dataclass
