@@ -10,7 +10,11 @@ bench/results with ``BENCH_SAVE=1``: :mod:`bench.common`); ``--f2c`` runs the Fi
    plan (``contour.plan_asv_team``, offset method); growth exponent fitted on
    log-log for n >= 1,000, and against n log n.
 2. The 4,000-vertex large-slick as shipped: UAV + ASV <= 100 ms; 100,000 vertices <= 2 s.
-3. Acceptance on the five scenarios (layers vs boustrophedon, same launch) and the
+3. ``groundstation plan`` end to end on the large slick (a subprocess each: start-up, reading, planning,
+   writing every file, the figure), median wall time with the figure against the same run with
+   ``--no-figure`` measured alongside (the ratio is what the figure costs); target <= 3 s with the figure.
+   ``--cli`` runs this section alone (bench_planning_cli.json).
+4. Acceptance on the five scenarios (layers vs boustrophedon, same launch) and the
    Fields2Cover reference (route length ratio, coverage; the coverage-target mode at 99.5 %).
 
 Reference measured in the same run: the thesis' layers planner on the same input
@@ -296,7 +300,36 @@ def f2c_reference() -> list[dict[str, Any]]:
     return out
 
 
+#: The end-to-end target of `groundstation plan` on the large slick with its figure, seconds (idle machine).
+CLI_TARGET_S = 3.0
+
+
+def cli_end_to_end(repeats: int = 3) -> dict[str, Any]:
+    """Median wall time of `groundstation plan large-slick --out D` with and without the figure, interleaved."""
+    import subprocess
+    import tempfile
+
+    spill = SHARED / "scenarios" / "large-slick.geojson"
+    times: dict[str, list[float]] = {"with_figure": [], "no_figure": []}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(repeats):
+            for key, extra in (("with_figure", []), ("no_figure", ["--no-figure"])):
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "groundstation.cli", "plan", str(spill), "--out",
+                                f"{tmp}/{key}{k}", *extra], check=True, capture_output=True)
+                times[key].append(time.perf_counter() - t0)
+    with_s, without_s = statistics.median(times["with_figure"]), statistics.median(times["no_figure"])
+    return {"with_figure_s": with_s, "no_figure_s": without_s, "ratio_with_over_without": with_s / without_s,
+            "target_with_figure_s": CLI_TARGET_S, "met": with_s <= CLI_TARGET_S, "runs_s": times,
+            "load_average": list(os.getloadavg())}
+
+
 def main() -> int:
+    if "--cli" in sys.argv[1:]:  # the end-to-end CLI section alone (bench_planning_cli.json)
+        row = cli_end_to_end()
+        print(json.dumps(row), flush=True)
+        write_result("bench_planning_cli", row)
+        return 0
     if "--f2c" in sys.argv[1:]:  # the Fields2Cover section alone (bench_planning_f2c.json)
         write_result("bench_planning_f2c", {"fields2cover": f2c_reference(), "load_average": list(os.getloadavg())})
         return 0
@@ -310,6 +343,7 @@ def main() -> int:
         "scenarios": scenario_acceptance(),
         "real_outlines": real_outlines(),
         "fields2cover": f2c_reference(),
+        "cli_large_slick": cli_end_to_end(),
         "notes": ["times are medians of wall time (_ms) and process CPU time (_cpu_ms) on the machine below, "
                   "shared with other jobs (load average recorded)",
                   "UAV plan includes angle search, legs, ordering, sorties and metrics",

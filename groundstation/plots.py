@@ -15,22 +15,22 @@ from pathlib import Path
 from typing import Any
 
 import matplotlib
+import matplotlib.colors
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, PathPatch
+from matplotlib.path import Path as MplPath
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+from shapely.geometry import Polygon
+from shapely.geometry.polygon import orient
+from shapely.geometry.base import BaseGeometry
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.axes import Axes  # noqa: E402
-from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.patches import Patch, PathPatch  # noqa: E402
-from matplotlib.path import Path as MplPath  # noqa: E402
-from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar  # noqa: E402
-from shapely.geometry import Polygon  # noqa: E402
-from shapely.geometry.polygon import orient  # noqa: E402
-from shapely.geometry.base import BaseGeometry  # noqa: E402
-
-from groundstation.model import BorderPlan, CoveragePlan, Plan  # noqa: E402
-from groundstation.planning.missions import launch_points  # noqa: E402
+from groundstation.model import BorderPlan, CoveragePlan, Plan
+from groundstation.planning.missions import launch_points
 from groundstation.summaries import asv_summary, uav_summary  # noqa: E402,F401  (re-exported)
 
 OIL_COLOUR = "#4a3118"
@@ -40,6 +40,21 @@ ASV_COLOUR = "#d62728"
 MAX_LABELS = 40
 MAX_ARROWS = 40
 MAX_DOTS = 200
+#: Paths are drawn with at most this many vertices (every k-th kept, ends kept): at 150 dpi more is not seen.
+MAX_PATH_VERTICES = 4000
+
+
+def decimated(xy: np.ndarray, limit: int = MAX_PATH_VERTICES) -> np.ndarray:
+    """At most about ``limit`` of the (n, 2) points: every k-th, the last one kept.
+
+    >>> decimated(np.arange(20.0).reshape(10, 2), 4).tolist()
+    [[0.0, 1.0], [6.0, 7.0], [12.0, 13.0], [18.0, 19.0]]
+    """
+    if len(xy) <= limit:
+        return xy
+    step = -(-len(xy) // limit)
+    kept = xy[::step]
+    return kept if len(xy) % step == 1 else np.vstack([kept, xy[-1:]])
 
 
 # ----------------------------------------------------------------------------- geometry -> artists
@@ -110,14 +125,20 @@ def _draw_uav(ax: Axes, uav: CoveragePlan, size_m: float) -> None:
     path = np.asarray(uav.path.coords)[:, :2] if not uav.path.is_empty else np.zeros((0, 2))
     if len(path):
         many = len(uav.sorties) > 20
-        ax.plot(path[:, 0], path[:, 1], color=UAV_COLOUR, lw=0.5 if many else 0.9, alpha=0.5 if many else 1.0,
+        shown = decimated(path)
+        ax.plot(shown[:, 0], shown[:, 1], color=UAV_COLOUR, lw=0.5 if many else 0.9, alpha=0.5 if many else 1.0,
                 ls=(0, (4, 2)), zorder=4)
     colours = _sortie_colours(len(uav.sorties))
+    segments, segment_colours = [], []
     for sortie, colour in zip(uav.sorties, colours):
         xy = np.array([(w.east_m, w.north_m) for w in sortie.waypoints]).reshape(-1, 2)
-        for a, b, w in zip(xy[:-1], xy[1:], sortie.waypoints):
-            if w.spray_on:
-                ax.plot([a[0], b[0]], [a[1], b[1]], color=colour, lw=1.8, zorder=5, solid_capstyle="butt")
+        sprayed = np.array([w.spray_on for w in sortie.waypoints[:-1]], dtype=bool)
+        if len(xy) > 1 and sprayed.any():
+            segments.append(np.stack([xy[:-1][sprayed], xy[1:][sprayed]], axis=1))
+            segment_colours += [colour] * int(sprayed.sum())
+    if segments:
+        ax.add_collection(LineCollection(np.concatenate(segments), colors=segment_colours, linewidths=1.8, zorder=5,
+                                         capstyle="butt"), autolim=False)
     _arrows(ax, path, UAV_COLOUR, size_m)
     waypoints = np.array([(w.east_m, w.north_m) for w in uav.waypoints]).reshape(-1, 2)
     if len(waypoints) <= MAX_DOTS:
@@ -128,32 +149,35 @@ def _draw_uav(ax: Axes, uav: CoveragePlan, size_m: float) -> None:
 def _sortie_colours(n: int) -> list[str]:
     if n <= 1:
         return [UAV_COLOUR]
-    cmap = plt.get_cmap("viridis")
+    cmap = matplotlib.colormaps["viridis"]
     return [matplotlib.colors.to_hex(cmap(0.1 + 0.8 * k / (n - 1))) for k in range(n)]
 
 
 def _draw_asv(ax: Axes, asv: BorderPlan, size_m: float) -> None:
     path = np.asarray(asv.path.coords)[:, :2] if not asv.path.is_empty else np.zeros((0, 2))
     if len(path):
-        ax.plot(path[:, 0], path[:, 1], color=ASV_COLOUR, lw=1.6, zorder=5, alpha=0.9)
+        shown = decimated(path)
+        ax.plot(shown[:, 0], shown[:, 1], color=ASV_COLOUR, lw=1.6, zorder=5, alpha=0.9)
     xy = np.array([(w.east_m, w.north_m) for w in asv.waypoints]).reshape(-1, 2)
     if len(xy):
-        ax.plot(xy[:, 0], xy[:, 1], "s", ms=4, mfc="white", mec=ASV_COLOUR, zorder=7)
+        dots = decimated(xy, MAX_PATH_VERTICES // 4)
+        ax.plot(dots[:, 0], dots[:, 1], "s", ms=4, mfc="white", mec=ASV_COLOUR, zorder=7)
         _aim_ticks(ax, asv, xy, size_m)
     _arrows(ax, path, ASV_COLOUR, size_m)
     _labels(ax, xy, ASV_COLOUR, -size_m * 0.6)
 
 
 def _aim_ticks(ax: Axes, asv: BorderPlan, xy: np.ndarray, size_m: float) -> None:
-    """A short orange tick from each ASV waypoint in the sprinkler's aim direction."""
-    nxt = np.roll(xy, -1, axis=0)
-    for (x, y), (nx, ny), w in zip(xy, nxt, asv.waypoints):
-        if w.aim_deg is None or (nx == x and ny == y):
-            continue
-        heading = math.atan2(nx - x, ny - y)  # clockwise from north
-        bearing = heading + math.radians(w.aim_deg)
-        ax.plot([x, x + size_m * 0.6 * math.sin(bearing)], [y, y + size_m * 0.6 * math.cos(bearing)],
-                color="#ff9f1c", lw=1.4, zorder=6)
+    """A short orange tick from ASV waypoints (every k-th on a big plan) in the sprinkler's aim direction."""
+    delta = np.roll(xy, -1, axis=0) - xy
+    aim = np.array([np.nan if w.aim_deg is None else w.aim_deg for w in asv.waypoints], float)
+    keep = np.isfinite(aim) & (np.hypot(delta[:, 0], delta[:, 1]) > 0)
+    keep &= np.arange(len(xy)) % max(1, -(-len(xy) // (MAX_PATH_VERTICES // 4))) == 0
+    bearing = np.arctan2(delta[keep, 0], delta[keep, 1]) + np.radians(aim[keep])  # clockwise from north
+    tips = xy[keep] + size_m * 0.6 * np.column_stack([np.sin(bearing), np.cos(bearing)])
+    if len(tips):
+        ax.add_collection(LineCollection(np.stack([xy[keep], tips], axis=1), colors="#ff9f1c", linewidths=1.4,
+                                         zorder=6), autolim=False)
 
 
 def _draw_asv_approaches(ax: Axes, plan: Plan) -> None:
@@ -262,7 +286,9 @@ def plan_figure(plan: Plan, path: str | Path, dpi: int = 150) -> Path:
     margin = 0.08 * span_m
     size_m = span_m / 40.0
     aspect = (maxy - miny + 3.5 * margin) / max(maxx - minx + 2 * margin, 1.0)
-    fig, ax = plt.subplots(figsize=(11, min(max(11 * aspect + 1.5, 6.5), 13)))
+    fig = Figure(figsize=(11, min(max(11 * aspect + 1.5, 6.5), 13)))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
     try:
         _draw_spill(ax, plan)
         for uav in plan.uav:
@@ -286,5 +312,5 @@ def plan_figure(plan: Plan, path: str | Path, dpi: int = 150) -> Path:
         path.parent.mkdir(parents=True, exist_ok=True)
         fig.savefig(path, dpi=dpi)
     finally:
-        plt.close(fig)
+        fig.clear()
     return path
