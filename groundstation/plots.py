@@ -279,6 +279,14 @@ def _extent(plan: Plan) -> tuple[float, float, float, float]:
     return min(xs), min(ys), max(xs), max(ys)
 
 
+def _margins(fig: Figure, title_lines: int) -> None:
+    """Fixed margins in inches (what tight_layout found, without the extra draw it costs): room for the
+    axis labels and the title's lines."""
+    width_in, height_in = fig.get_size_inches()
+    fig.subplots_adjust(left=0.85 / width_in, right=1 - 0.15 / width_in, bottom=0.65 / height_in,
+                        top=1 - (0.4 + 0.2 * title_lines) / height_in)
+
+
 def plan_figure(plan: Plan, path: str | Path, dpi: int = 150) -> Path:
     """Draw ``plan`` into a PNG at ``path``; returns the path."""
     minx, miny, maxx, maxy = _extent(plan)
@@ -307,10 +315,10 @@ def plan_figure(plan: Plan, path: str | Path, dpi: int = 150) -> Path:
         _north_arrow(ax)
         _legend(ax, plan)
         _title(ax, plan)
-        fig.tight_layout()
+        _margins(fig, 1 + len(plan.uav) + len(plan.asv))
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=dpi)
+        fig.savefig(path, dpi=dpi, pil_kwargs={"compress_level": 3})  # zlib level 3: a third of the encoding time
     finally:
         fig.clear()
     return path
