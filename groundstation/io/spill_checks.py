@@ -85,14 +85,33 @@ def _repair(geom: MultiPolygon, label: str) -> MultiPolygon:
     reason = shapely.is_valid_reason(geom)
     # each part repaired on its own, then unioned: overlapping parts (two detections of one slick)
     # keep their overlap instead of make_valid's even-odd holes
-    parts = [_as_multipolygon(shapely.make_valid(p)) for p in geom.geoms]
-    repaired = _as_multipolygon(shapely.union_all(parts))
+    repaired = _union_overlapping([q for p in geom.geoms for q in _as_multipolygon(
+        p if p.is_valid else shapely.make_valid(p)).geoms])
     if repaired.is_empty or repaired.area <= 0.0:
         raise GeometryError(f"{label}: invalid polygon ({reason}) with no area left after repair; redraw the outline")
     warnings.warn(f"{label}: invalid polygon ({reason}) repaired with shapely make_valid (overlapping parts "
                   "merged); check the outline",
                   stacklevel=3)
     return repaired
+
+
+def _union_overlapping(parts: list[Polygon]) -> MultiPolygon:
+    """The union of ``parts``, computed only within each group of parts that touch (an STRtree finds them):
+    on a big multi-record outline most parts stand alone, and one union of everything costs seconds."""
+    if not parts:
+        return MultiPolygon()
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    array = np.asarray(parts, dtype=object)
+    a, b = shapely.STRtree(array).query(array, predicate="intersects")
+    _, group = connected_components(coo_matrix((np.ones(len(a)), (a, b)), shape=(len(array), len(array))),
+                                    directed=False)
+    merged: list[Polygon] = []
+    for g in np.unique(group):
+        members = array[group == g]
+        merged.extend(_as_multipolygon(members[0] if len(members) == 1 else shapely.union_all(members)).geoms)
+    return MultiPolygon(merged)
 
 
 def _check_area(area_m2: float, label: str) -> None:

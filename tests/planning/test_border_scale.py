@@ -140,3 +140,28 @@ def test_shell_glider_eleven_records_keep_the_rules_on_every_leg() -> None:
     plan = plan_asv_team(spill, [ROAZ_II], PARAMS, [start])[0]
     assert "spacing widened to" in plan.metrics["warnings"][0]
     assert_rules(spill, plan, plan.metrics["spacing_m"])
+
+
+def test_the_repair_of_many_overlapping_records_equals_one_union() -> None:
+    import warnings
+
+    from shapely.geometry import Polygon
+
+    from groundstation.io.spill_checks import validate_wgs84
+
+    rng = np.random.default_rng(7)
+    polygons = []
+    for _ in range(120):
+        c, r = rng.uniform([-9.0, 41.0], [-8.9, 41.1]), rng.uniform(0.001, 0.01)
+        a = np.sort(rng.uniform(0, 2 * np.pi, 40))
+        ring = np.c_[c[0] + r * np.cos(a), c[1] + r * np.sin(a)]
+        ring[[1, 2]] = ring[[2, 1]]  # a bow-tie: invalid
+        polygons.append(Polygon(ring))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        repaired = validate_wgs84(polygons, "test")
+    assert "repaired" in str(caught[0].message)
+    reference = shapely.union_all([shapely.make_valid(p) for p in polygons])
+    assert repaired.is_valid
+    assert abs(repaired.area - reference.area) <= 1e-9 * reference.area
+    assert shapely.symmetric_difference(repaired, reference).area <= 1e-9 * reference.area
