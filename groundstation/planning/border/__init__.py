@@ -22,7 +22,8 @@ The modules, each importing only those above it:
 * :mod:`.oil` the oil outline, its offset rings, the clearance index;
 * :mod:`.walk` the placement problem on one ring and its leg rules; :mod:`.placement` the chord walk;
 * :mod:`.aim` the sprayer's aim per waypoint;
-* :mod:`.offset` the exact offset planner (and the transits between loops); :mod:`.potential_fields` the thesis' methods I, II, III;
+* :mod:`.offset` the exact offset planner (and the transits between loops); :mod:`.potential_fields` the
+  thesis' methods I, II, III;
 * :mod:`.plan` one ASV's plan (:func:`plan_border`); :mod:`.asv_team` several ASVs sharing the border.
 
 ``groundstation.planning.contour`` re-exports these names for older imports.

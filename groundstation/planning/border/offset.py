@@ -182,10 +182,11 @@ def flight_sequence(loops: Sequence[np.ndarray], oil: OilIndex, min_clearance_m:
     waypoint). With several loops the first is flown first, each one closed explicitly (its
     first waypoint repeated), and the others are visited depth first: next comes the nearest
     loop not yet flown that a transit reaches from the loop the ASV is on - the cheapest
-    (carry-on distance round that loop + transit length) leg at least ``spacing_m`` long
-    keeping ``min_clearance_m`` from oil - entered at that transit's end. Where no such loop
-    is left, the ASV goes back the way it came (along the transit it arrived by, after
-    carrying on round the loop to where it entered it) and looks again from there. Transits,
+    (carry-on distance round that loop, the shorter way, + transit length) leg at least
+    ``spacing_m`` long keeping ``min_clearance_m`` from oil - entered at that transit's end.
+    Where no such loop is left, the ASV goes back the way it came (along the transit it arrived
+    by, after carrying on round the loop, the shorter way, to where it entered it) and looks
+    again from there. Transits,
     carry-on passes and the way back are not sprayed.
     """
     if len(loops) == 1:
@@ -243,10 +244,13 @@ class _Flight:
         self._append(loop[:1], sprayed=False)
 
     def _carry(self, k: int, start_i: int, end_i: int) -> None:
-        """Round loop k (unsprayed) from waypoint ``start_i`` (where the ASV is) on to ``end_i``."""
-        n = len(self.loops[k])
-        steps = (end_i - start_i) % n
-        self._append(self.loops[k][(start_i + 1 + np.arange(steps)) % n], sprayed=False)
+        """Round loop k (unsprayed) from waypoint ``start_i`` (where the ASV is) to ``end_i``, the shorter way."""
+        loop = self.loops[k]
+        n = len(loop)
+        ahead = (start_i + 1 + np.arange((end_i - start_i) % n)) % n
+        back = (start_i - 1 - np.arange((start_i - end_i) % n)) % n
+        way = min((ahead, back), key=lambda idx: _run_m(loop, start_i, idx))
+        self._append(loop[way], sprayed=False)
 
     def _next_hop(self, k: int, here: int) -> tuple[int, int, int] | None:
         """(loop, exit index on loop k, entry index on it) of the nearest unvisited loop reachable, or None."""
@@ -277,6 +281,8 @@ def transit(current: np.ndarray, nxt: np.ndarray, oil: OilIndex, min_clearance_m
         dist, entry = tree.query(current, k=k)
         dist, entry = np.asarray(dist).reshape(len(current), -1), np.asarray(entry).reshape(len(current), -1)
         carried = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(current, axis=0).T))])
+        loop_m = carried[-1] + float(np.hypot(*(current[-1] - current[0])))
+        carried = np.minimum(carried, loop_m - carried)  # carried on either way round
         exits = np.repeat(np.arange(len(current)), dist.shape[1])
         cost = (carried[:, None] + dist).ravel()
         usable = dist.ravel() >= spacing_m
@@ -292,6 +298,12 @@ def transit(current: np.ndarray, nxt: np.ndarray, oil: OilIndex, min_clearance_m
                 best = int(np.flatnonzero(clear)[np.argmin(cost[pick][clear])])
                 return int(i[best]), int(j[best])
     return None
+
+
+def _run_m(loop: np.ndarray, start_i: int, idx: np.ndarray) -> float:
+    """Length of the run from ``loop[start_i]`` through ``loop[idx]`` in turn."""
+    pts = np.vstack([loop[start_i:start_i + 1], loop[idx]])
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
 
 
 def _entry_tiers(n_exits: int, n_entries: int) -> list[int]:
