@@ -68,6 +68,8 @@ def assert_rules(spill: Spill, plan: BorderPlan, spacing_m: float = SPACING) -> 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_twenty_separate_patches_keep_spacing_and_clearance(seed: int) -> None:
+    # before #13, seed 3's flight crossed a patch on a transit (0.0 m) and the ring of patches below
+    # had a 16.9 m transit
     spill = spill_of(patches(seed))
     plan = plan_asv_team(spill, [ROAZ_II], PARAMS, [(0.0, -3000.0)])[0]
     assert plan.metrics["loops_count"] > 1
@@ -83,8 +85,8 @@ def ring_of_patches() -> MultiPolygon:
 
 
 def comb() -> MultiPolygon:
-    """Ten long thin teeth 45 m apart: separate loops, each close to its neighbours."""
-    return MultiPolygon([box(x, 0, x + 6, 600) for x in np.arange(0, 450, 45.0)])
+    """Ten long thin teeth with 52 m of water between: separate loops (> 2 (kappa + r)), 32 m apart."""
+    return MultiPolygon([box(x, 0, x + 6, 600) for x in np.arange(0, 580, 58.0)])
 
 
 @pytest.mark.parametrize("shape", [ring_of_patches, comb], ids=["ring-of-patches", "comb"])
@@ -92,7 +94,9 @@ def comb() -> MultiPolygon:
 def test_unseen_multi_part_shapes(shape, n_asvs: int) -> None:
     spill = spill_of(shape())
     starts = [(0.0, -800.0), (500.0, -800.0)][:n_asvs]
-    for plan in plan_asv_team(spill, [ROAZ_II] * n_asvs, PARAMS, starts):
+    plans = plan_asv_team(spill, [ROAZ_II] * n_asvs, PARAMS, starts)
+    assert sum(p.metrics["loops_count"] for p in plans) >= 9
+    for plan in plans:
         assert_rules(spill, plan)
 
 
