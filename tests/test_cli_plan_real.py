@@ -11,7 +11,8 @@ import pytest
 from plan_measure import Metric, slick_wgs84, sprayed_legs, swath_union
 from support import shared_path
 
-REAL = {"taylor": ("noaa-nesdis", "20190417_2351.shp"), "ksat": ("ksat", "RS2_20151116_Oil.gml")}
+REAL = {"taylor": ("noaa-nesdis", "20190417_2351.shp"), "ksat": ("ksat", "RS2_20151116_Oil.gml"),
+        "may14": ("noaa-nesdis", "Overflight1050_May14.shp")}
 
 
 @pytest.mark.parametrize("name", sorted(REAL))
@@ -33,5 +34,7 @@ def test_a_real_outline_plans_at_the_default_vehicles_and_its_sprayed_legs_cover
     # beyond one launch point's reach: the sorties launch from a support vessel, and say so
     assert report["uav"][0]["metrics"]["launch"] == "vessel"
     assert any("launch from a support vessel" in w for w in report["warnings"])
+    # the ASV's loop fits the autopilot's item limit (its spacing widened, and said so, where it must)
+    assert all(a["waypoints"] < 2000 for a in report["asv"])
     cap = report["capacity"]
     assert cap["time_to_treat_h"] > 0 and cap["hectares_per_day"] > 0 and cap["sorties"] > 100
