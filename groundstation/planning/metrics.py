@@ -77,7 +77,7 @@ def _feasible_vertex_speeds(limit_mps: np.ndarray, lengths_m: np.ndarray, accel_
     w = limit_mps ** 2
     w = np.minimum(w, dist + np.minimum.accumulate(w - dist))
     back = dist[-1] - dist
-    w = np.minimum(w, (back + np.minimum.accumulate((w - back)[::-1]))[::-1])
+    w = np.minimum(w, back + np.minimum.accumulate((w - back)[::-1])[::-1])  # suffix minimum, aligned with back
     return np.sqrt(np.maximum(w, 0.0))
 
 

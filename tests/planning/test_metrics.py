@@ -16,6 +16,7 @@ from groundstation.errors import InputError
 from groundstation.model import STORK_I
 from groundstation.planning.metrics import (border_metrics, clearance_m, coverage_metrics, double_sprayed_m2,
                                             leg_lengths_m, mission_time_s, rest_to_rest_time_s, turn_angles_deg)
+from groundstation.planning.flight_times import flight_times_s
 
 OIL = box(0, 0, 100, 100)
 SQUARE_PATH = np.array([[0, 0], [100, 0], [100, 100], [0, 100]], float)
@@ -275,3 +276,60 @@ def test_border_metrics_equal_the_reference_on_random_slicks(data: st.DataObject
         assert got["clearance_max_m"] == pytest.approx(ref["clearance_max_m"], abs=1e-6), label
         assert got["waypoint_offset_error_max_m"] == pytest.approx(ref["waypoint_offset_error_max_m"], abs=1e-6)
         assert got["crosses_oil"] == ref["crosses_oil"], label
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(arrays(np.float64, st.tuples(st.integers(2, 7), st.just(2)),
+                       elements=st.floats(-300, 300, allow_nan=False).map(lambda v: round(v, 1))),
+                min_size=1, max_size=6))
+def test_flight_times_in_one_pass_equal_each_flight_timed_alone(flights: list[np.ndarray]) -> None:
+    """Sortie times of a big plan come from one scan; each must equal that flight's own mission time
+    (repeated points, shared take-off and landing spots, U-turns and all)."""
+    together = flight_times_s(flights, STORK_I.cruise_speed_mps, STORK_I.accel_mps2)
+    alone = [mission_time_s(f, STORK_I.cruise_speed_mps, STORK_I.accel_mps2) for f in flights]
+    assert together.shape == (len(flights),)
+    assert together == pytest.approx(alone, rel=1e-9, abs=1e-9)
+
+
+def test_flight_times_need_two_points_a_flight() -> None:
+    with pytest.raises(InputError, match="at least two points"):
+        flight_times_s([np.array([[0.0, 0.0], [1.0, 0.0]]), np.array([[5.0, 5.0]])], 5.0, 1.0)
+
+
+def _reference_mission_time_s(path: np.ndarray, v: float, a: float) -> float:
+    """The mission-time model written out plainly: corner limits, then a forward and a backward pass as loops."""
+    pts = [tuple(path[0])]
+    for p in path[1:]:
+        if math.dist(p, pts[-1]) > 1e-9:
+            pts.append(tuple(p))
+    if len(pts) < 2:
+        return 0.0
+    d = [math.dist(p, q) for p, q in zip(pts, pts[1:])]
+    limit = [0.0]
+    for p, q, r in zip(pts, pts[1:], pts[2:]):
+        u, w = np.subtract(q, p), np.subtract(r, q)
+        cos = float(np.dot(u, w) / (np.linalg.norm(u) * np.linalg.norm(w)))
+        limit.append(v * min(max(cos, 0.0), 1.0))
+    limit.append(0.0)
+    s = list(limit)
+    for i in range(1, len(s)):
+        s[i] = min(s[i], math.sqrt(s[i - 1] ** 2 + 2 * a * d[i - 1]))
+    for i in range(len(s) - 2, -1, -1):
+        s[i] = min(s[i], math.sqrt(s[i + 1] ** 2 + 2 * a * d[i]))
+    total = 0.0
+    for length, v0, v1 in zip(d, s, s[1:]):
+        peak = min(v, math.sqrt((2 * a * length + v0 ** 2 + v1 ** 2) / 2))
+        ramp = (2 * peak ** 2 - v0 ** 2 - v1 ** 2) / (2 * a)
+        total += (2 * peak - v0 - v1) / a + max(length - ramp, 0.0) / peak
+    return total
+
+
+@settings(max_examples=80, deadline=None)
+@given(arrays(np.float64, st.tuples(st.integers(2, 9), st.just(2)),
+              elements=st.floats(-200, 200, allow_nan=False).map(lambda v: round(v, 1))))
+def test_mission_time_matches_the_model_written_as_loops(path: np.ndarray) -> None:
+    """The vectorised speed passes (a min-plus scan each way) equal plain loops on any path; an earlier
+    backward scan was misaligned and stopped the UAV where it need not (found by the flight-times test)."""
+    got = mission_time_s(path, STORK_I.cruise_speed_mps, STORK_I.accel_mps2)
+    assert got == pytest.approx(_reference_mission_time_s(path, STORK_I.cruise_speed_mps, STORK_I.accel_mps2),
+                                rel=1e-9, abs=1e-9)

@@ -22,7 +22,8 @@ from groundstation.planning.coverage.legs import SprayLegs
 from groundstation.planning.coverage.sorties import (ENDURANCE_RESERVE_FRACTION, Legs, product_kg_per_m,
                                                      sortie_pieces, vertical_time_s)
 from groundstation.planning.coverage.swaths import swath_union
-from groundstation.planning.metrics import (as_multipolygon, coverage_metrics, leg_lengths_m, leg_times_s,
+from groundstation.planning.flight_times import flight_times_s
+from groundstation.planning.metrics import (as_multipolygon, coverage_metrics, leg_lengths_m,
                                             spray_footprints, sprayed_union)
 
 
@@ -69,12 +70,9 @@ def _flight_path(waypoints: Sequence[Sequence[Waypoint]], launches: Sequence[tup
 def _sortie_figures(wps: Sequence[Sequence[Waypoint]], launches: Sequence[tuple[float, float]],
                     uav: VehicleProfile) -> tuple[list[float], list[float]]:
     """Each sortie's flight time (no climb) and length, launch -> waypoints -> launch."""
-    times, lengths = [], []
-    for w, home in zip(wps, launches):
-        xy = np.array([home, *((p.east_m, p.north_m) for p in w), home], float)
-        times.append(float(leg_times_s(xy, uav.cruise_speed_mps, uav.accel_mps2).sum()))
-        lengths.append(float(leg_lengths_m(xy).sum()))
-    return times, lengths
+    flights = [np.array([home, *((p.east_m, p.north_m) for p in w), home], float) for w, home in zip(wps, launches)]
+    times = flight_times_s(flights, uav.cruise_speed_mps, uav.accel_mps2).tolist()
+    return times, [float(leg_lengths_m(xy).sum()) for xy in flights]
 
 
 def _launch_metrics(launch: tuple[float, float], launches: Sequence[tuple[float, float]], oil: BaseGeometry,

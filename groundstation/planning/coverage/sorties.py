@@ -20,7 +20,7 @@ from groundstation.errors import InputError, PlanningError, UnreachableError
 from groundstation.model import CoverageParams, VehicleProfile
 from groundstation.planning import progress
 from groundstation.planning.coverage.legs import SprayLegs
-from groundstation.planning.metrics import leg_times_s
+from groundstation.planning.flight_times import flight_times_s
 
 
 #: Fraction of the endurance kept in reserve on every sortie.
@@ -287,6 +287,6 @@ def sortie_pieces(legs: SprayLegs, uav: VehicleProfile, params: CoverageParams, 
             raise
         pieces, launches = split_sorties_from(legs.starts, legs.ends, launch, uav, params, reserve_fraction,
                                               vessel_stations(oil, params.vessel_margin_m))
-    time_s = sum(float(leg_times_s(np.array([home, *(q for piece in p for q in piece), home]),
-                                   uav.cruise_speed_mps, uav.accel_mps2).sum()) for p, home in zip(pieces, launches))
+    flights = [np.array([home, *(q for piece in p for q in piece), home], float) for p, home in zip(pieces, launches)]
+    time_s = float(flight_times_s(flights, uav.cruise_speed_mps, uav.accel_mps2).sum())
     return pieces, launches, time_s + len(pieces) * vertical_time_s(uav, params.spray_height_m)
