@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import subprocess
 import sys
@@ -235,3 +236,23 @@ def test_plan_only_demo_writes_into_out_demo(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "out" / "demo" / "plan.png").exists()
     assert "plan.png" in result.stdout and "uav.plan" in result.stdout
+
+
+def test_plan_shows_every_stage_through_the_writing_when_asked_from_the_start(tmp_path: Path) -> None:
+    """GROUNDSTATION_PROGRESS_AFTER_S=0: the operator sees planning and each file being written, in order
+    (on a real outline these lines come by themselves after 3 s: writing thousands of sortie files is most
+    of a big plan's time)."""
+    proc = subprocess.run([sys.executable, "-m", "groundstation", "plan", str(ROOT / "missions/thesis-blob.geojson"),
+                           "--out", str(tmp_path / "p")], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "GROUNDSTATION_PROGRESS_AFTER_S": "0"}, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    stages = [line for line in proc.stderr.splitlines() if line.startswith("planning: ")]
+    wanted = ["planning: uav1 sortie missions 0/3", "planning: writing uav1's sortie files 0/3",
+              "planning: writing plan.geojson", "planning: writing plan.kml", "planning: drawing plan.png",
+              "planning: writing report.json"]
+    assert [s for s in stages if s in wanted] == wanted, stages
+    bad = subprocess.run([sys.executable, "-m", "groundstation", "plan", str(ROOT / "missions/thesis-blob.geojson"),
+                          "--out", str(tmp_path / "q")], capture_output=True, text=True, timeout=300,
+                         env={**os.environ, "GROUNDSTATION_PROGRESS_AFTER_S": "soon"}, cwd=ROOT)
+    assert bad.returncode == 2 and "GROUNDSTATION_PROGRESS_AFTER_S='soon' is not a number" in bad.stderr, bad.stderr
+    assert "Traceback" not in bad.stderr

@@ -24,6 +24,7 @@ from groundstation.commands.plan_report import (DEFAULT_STANDOFF_M, build_report
                                                 launch_points, launch_warnings, moves_line, print_compare,
                                                 where_lines)
 from groundstation.errors import InputError
+from groundstation.planning import progress
 
 if TYPE_CHECKING:  # the heavy modules are imported where they are used: `groundstation --help` stays cheap
     from groundstation.geo import LocalFrame
@@ -308,16 +309,14 @@ def _compare(spill: Spill, asv: VehicleProfile, border: BorderParams, start_enu:
 
 def make_plan(spill: Spill, args: argparse.Namespace) -> tuple[Plan, VehicleProfile, VehicleProfile,
                                                                list[tuple[float, float]], list[tuple[float, float]]]:
-    """Plan every vehicle from the parsed arguments (progress on stderr once it takes a while)."""
-    from groundstation.commands.progress_sink import stderr_progress
+    """Plan every vehicle from the parsed arguments (:func:`run` shows the progress on stderr)."""
     from groundstation.planning.team import plan_operation
 
     uavs, asvs = _team(args)
     uav, asv = _vehicles(args)
     coverage, border = _params(args, asv)
     homes, starts = launch_enu(spill, args)
-    with stderr_progress():
-        plan = plan_operation(spill, uavs, asvs, coverage, border, homes, starts if asvs else [])
+    plan = plan_operation(spill, uavs, asvs, coverage, border, homes, starts if asvs else [])
     return _with_asv_times(plan, asv), uav, asv, homes, starts
 
 
@@ -366,11 +365,14 @@ def run(args: argparse.Namespace) -> int:
     given.update({n: (given_starts + [None] * len(starts))[k] for k, n in enumerate(names[len(homes):])})
     points = launch_points(spill, given, dict(zip(names, homes + starts)))
     _say_where(spill, args, {k: v for k, v in points.items() if k.startswith("uav") or not args.no_asv}, messages)
-    plan, uav, asv, homes, starts = make_plan(spill, args)
-    try:
-        return _write_and_summarise(plan, args, out, uav, asv, homes, starts, points, messages)
-    except OSError as exc:
-        raise write_error(Path(exc.filename or out), exc) from exc
+    from groundstation.commands.progress_sink import stderr_progress
+
+    with stderr_progress():  # planning and writing: progress lines once the whole lasts a few seconds
+        plan, uav, asv, homes, starts = make_plan(spill, args)
+        try:
+            return _write_and_summarise(plan, args, out, uav, asv, homes, starts, points, messages)
+        except OSError as exc:
+            raise write_error(Path(exc.filename or out), exc) from exc
 
 
 def _say_where(spill: Spill, args: argparse.Namespace, points: dict[str, dict[str, Any]], messages: list[str]) -> None:
@@ -433,14 +435,18 @@ def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: V
     for w in caught:
         messages.append(str(w.message))
         warnings.warn(str(w.message), stacklevel=1)
+    progress.report("writing plan.geojson")
     files["geojson"] = str(write_geojson(plan, out / "plan.geojson"))
+    progress.report("writing plan.kml")
     files["kml"] = str(write_kml(plan, out / "plan.kml"))
     no_figure = getattr(args, "no_figure", False)
     if not no_figure:
         from groundstation.plots import plan_figure
 
+        progress.report("drawing plan.png")
         files["figure"] = str(plan_figure(plan, out / "plan.png"))
     compare = _compare(spill, asv, border, starts[0]) if args.compare else None
+    progress.report("writing report.json")
     capacity = _capacity(plan, args, uav, homes, drift)
     report = build_report(plan, args, uav, asv, files, messages, compare)
     report["launch_points"] = jsonable(points)

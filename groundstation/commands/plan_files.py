@@ -12,6 +12,8 @@ import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from groundstation.planning import progress
+
 if TYPE_CHECKING:
     from groundstation.model import (BorderParams, BorderPlan, CoveragePlan, GeoPoint, Mission, Plan,
                                      VehicleProfile)
@@ -46,6 +48,8 @@ def write_uav_files(plan: Plan, coverage: CoveragePlan, index: int, out: Path, h
     width = max(2, len(str(len(coverage.sorties))))
     names = [f"sorties/{prefix}{k + 1:0{width}d}.plan" for k in range(len(coverage.sorties))]
     for k in range(len(coverage.sorties)):
+        if k % 100 == 0:
+            progress.report(f"{coverage.vehicle_id} sortie missions", k, len(coverage.sorties))
         one = uav_mission(coverage, plan.spill.frame, home, sprayer, sortie=k, takeoff_alt_m=args.takeoff_alt_m)
         one = moved(one, plan, drift, args.outline_age_min * 60.0 + start_s, uav, names[k], moves)
         validate_mission(one, max_items=PX4_MAX_ITEMS, max_alt_m=uav.max_altitude_m)
@@ -53,8 +57,11 @@ def write_uav_files(plan: Plan, coverage: CoveragePlan, index: int, out: Path, h
         start_s += coverage.sorties[k].duration_s + args.refill_min * 60.0
     full = dataclasses.replace(sorties[0], items=tuple(i for one in sorties for i in one.items))
     validate_mission(full, max_items=10**9, max_alt_m=uav.max_altitude_m)
-    files = {"uav_plan": str(write_qgc_plan(full, out / name, speed, speed)),
-             "sorties": [str(write_qgc_plan(one, out / n, speed, speed)) for one, n in zip(sorties, names)]}
+    files: dict[str, Any] = {"uav_plan": str(write_qgc_plan(full, out / name, speed, speed)), "sorties": []}
+    for k, (one, n) in enumerate(zip(sorties, names)):
+        if k % 100 == 0:
+            progress.report(f"writing {coverage.vehicle_id}'s sortie files", k, len(sorties))
+        files["sorties"].append(str(write_qgc_plan(one, out / n, speed, speed)))
     if len(full.items) > PX4_MAX_ITEMS:
         warnings.warn(f"{name} has {len(full.items)} items, more than PX4 keeps ({PX4_MAX_ITEMS}); "
                       "upload the sortie files one by one", stacklevel=2)

@@ -78,3 +78,14 @@ def test_the_border_planner_reports_its_loops() -> None:
     stages = {s for s, _, _ in seen}
     assert {"ASV loop 1/2", "ASV loop 2/2", "ASV transits"} <= stages
     assert all(done is None or total is None or 0 <= done <= total for _, done, total in seen)
+
+
+def test_each_new_stage_gets_its_line_and_counts_within_a_stage_are_rate_limited() -> None:
+    clock, out = FakeClock(), io.StringIO()
+    with stderr_progress(min_interval_s=2.0, after_s=0.0, stream=out, clock=clock):
+        for stage in ("uav1 sorties", "writing plan.kml", "writing report.json"):
+            for step in range(3):  # 0.1 s apart: well inside the interval
+                progress.report(stage, step, 3)
+                clock.now += 0.1
+    assert out.getvalue().splitlines() == ["planning: uav1 sorties 0/3", "planning: writing plan.kml 0/3",
+                                           "planning: writing report.json 0/3"]
