@@ -14,6 +14,13 @@ Decisions, each on the validation cut alone, each pair of runs with the same see
 1. design A with and without the AI-generated images: the better data goes on;
 2. designs B and C on that data against A; the best one is trained for ``--steps``.
 
+Probes (``--probe B,B-lovasz,...``, :data:`PROBES`): one change each from B, trained for
+``--compare-steps`` on the real + AI data with the same seed and scored on the validation cut (input
+channels Lab / Lab + local texture, the Lovasz hinge in place of soft Dice, real photos drawn more
+often; ``long_side`` would also set a larger input, not probed yet), logged to ``out/segmenter_probes.json``; ``--design NAME`` then trains that
+design for ``--steps`` without redoing the comparisons, and its card records the earlier comparisons
+and the probes.
+
 Designs (:data:`DESIGNS`), compact U-Nets (:class:`UNet`: two 3x3 conv + BN + ReLU per encoder
 level, max pooling, 2x2 transposed convolutions, one conv per decoder level, skip connections, a
 1x1 head giving a logit): A 12-24-48-64 (3 poolings, 128 px crops), B 12-24-48-64-96 (one more
@@ -57,7 +64,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from groundstation.perception.detect import otsu_baseline_mask  # noqa: E402
-from groundstation.perception.segmenter import DEFAULT_LONG_SIDE, to_blob  # noqa: E402
+from groundstation.perception.segmenter import DEFAULT_LONG_SIDE, FEATURES, features, to_blob  # noqa: E402
 
 SHARED = Path(os.environ.get("GROUNDSTATION_SHARED", ROOT.parent / "shared"))
 TRAIN_DIR = SHARED / "data" / "images" / "aerial-oilspillnet-train"
@@ -71,6 +78,15 @@ DUPLICATES = ((29, 65), (52, 55))
 DESIGNS = {"A": {"channels": (12, 24, 48, 64), "crop": 128, "min_crop": 0.5},
            "B": {"channels": (12, 24, 48, 64, 96), "crop": 160, "min_crop": 0.6},
            "C": {"channels": (16, 32, 64, 128), "crop": 128, "min_crop": 0.5}}
+#: Probes on design B (``--probe``): one change each from B (or a mix of the ones that helped). Keys beyond
+#: B's: ``features`` (segmenter.FEATURES), ``long_side`` (inference; the crop matches it), ``loss``
+#: (``bce_dice`` or ``bce_lovasz``), ``real_weight`` (chance that a sample is drawn from the real photos).
+_B = DESIGNS["B"]
+PROBES = {"B-lab": {**_B, "features": "bgr+lab"},
+          "B-labtex": {**_B, "features": "bgr+lab+tex"},
+          "B-lovasz": {**_B, "loss": "bce_lovasz"},
+          "B-real75": {**_B, "real_weight": 0.75}}
+DESIGNS.update(PROBES)
 
 
 @dataclass(frozen=True)
@@ -164,9 +180,9 @@ class UNet(nn.Module):
     """Compact U-Net: one level per channel count (two 3x3 conv + BN + ReLU), max pooling between
     levels, 2x2 transposed convolutions up, one conv per decoder level, skip connections, a 1x1 head."""
 
-    def __init__(self, c: tuple[int, ...]) -> None:
+    def __init__(self, c: tuple[int, ...], inputs: int = 3) -> None:
         super().__init__()
-        self.enc = nn.ModuleList(nn.Sequential(*_cbr(i, o), *_cbr(o, o)) for i, o in zip((3, *c[:-1]), c))
+        self.enc = nn.ModuleList(nn.Sequential(*_cbr(i, o), *_cbr(o, o)) for i, o in zip((inputs, *c[:-1]), c))
         self.up = nn.ModuleList(nn.ConvTranspose2d(c[k + 1], c[k], 2, 2) for k in range(len(c) - 1))
         self.dec = nn.ModuleList(nn.Sequential(*_cbr(2 * c[k], c[k])) for k in range(len(c) - 1))
         self.head = nn.Conv2d(c[0], 1, 1)
@@ -183,11 +199,27 @@ class UNet(nn.Module):
         return self.head(x)
 
 
-def loss_fn(logit: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+def loss_fn(logit: torch.Tensor, target: torch.Tensor, kind: str = "bce_dice") -> torch.Tensor:
+    """BCE plus, per sample, soft Dice (``bce_dice``) or the Lovasz hinge (``bce_lovasz``: a convex
+    surrogate of 1 - IoU, Berman et al. 2018, on the mask binarised at 0.5)."""
+    bce = F.binary_cross_entropy_with_logits(logit, target)
+    if kind == "bce_lovasz":
+        return bce + torch.stack([_lovasz_hinge(lg.flatten(), (t.flatten() > 0.5).float())
+                                  for lg, t in zip(logit, target)]).mean()
     prob = torch.sigmoid(logit)
     inter = (prob * target).sum((1, 2, 3))
     dice = 1 - (2 * inter + 1) / (prob.sum((1, 2, 3)) + target.sum((1, 2, 3)) + 1)
-    return F.binary_cross_entropy_with_logits(logit, target) + dice.mean()
+    return bce + dice.mean()
+
+
+def _lovasz_hinge(logit: torch.Tensor, label: torch.Tensor) -> torch.Tensor:
+    errors = 1.0 - logit * (2.0 * label - 1.0)
+    errors_sorted, perm = torch.sort(errors, descending=True)
+    gt = label[perm]
+    total = gt.sum()
+    jaccard = 1.0 - (total - gt.cumsum(0)) / (total + (1.0 - gt).cumsum(0))
+    grad = torch.cat([jaccard[:1], jaccard[1:] - jaccard[:-1]])
+    return torch.dot(F.relu(errors_sorted), grad)
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -196,13 +228,13 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @torch.no_grad()
-def evaluate(model: UNet, pairs: list[Pair], long_side: int = DEFAULT_LONG_SIDE) -> list[float]:
+def evaluate(model: UNet, pairs: list[Pair], long_side: int = DEFAULT_LONG_SIDE, kind: str = "bgr") -> list[float]:
     """Per-pair IoU at the image's own size: logit upsampled, > 0 (probability 0.5), as the segmenter does."""
     model.eval()
     out = []
     multiple = 2 ** (len(model.enc) - 1)
     for p in pairs:
-        logit = model(torch.from_numpy(to_blob(p.image, long_side, multiple)))[0, 0].numpy()
+        logit = model(torch.from_numpy(to_blob(p.image, long_side, multiple, kind)))[0, 0].numpy()
         full = cv2.resize(logit, (p.mask.shape[1], p.mask.shape[0]), interpolation=cv2.INTER_LINEAR)
         out.append(iou(full > 0, p.mask))
     model.train()
@@ -215,23 +247,31 @@ def train(train_set: list[Pair], val: list[Pair], steps: int, seed: int, design:
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     d = DESIGNS[design]
-    model = UNet(d["channels"])
+    kind, long_side, loss_kind = d.get("features", "bgr"), d.get("long_side", DEFAULT_LONG_SIDE), d.get("loss", "bce_dice")
+    model = UNet(d["channels"], FEATURES[kind])
+    real = [i for i, p in enumerate(train_set) if not p.ai]
+    ai = [i for i, p in enumerate(train_set) if p.ai]
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
     history, running, t0 = [], [], time.perf_counter()
     for step in range(1, steps + 1):
-        idx = rng.integers(0, len(train_set), batch)
+        if "real_weight" in d and ai:  # real photos drawn with this chance, then one uniformly among them
+            pick_real = rng.random(batch) < d["real_weight"]
+            idx = np.where(pick_real, np.asarray(real)[rng.integers(0, len(real), batch)],
+                           np.asarray(ai)[rng.integers(0, len(ai), batch)])
+        else:
+            idx = rng.integers(0, len(train_set), batch)
         samples = [augment(train_set[i].image, train_set[i].mask, rng, d["crop"], d["min_crop"]) for i in idx]
-        x = torch.from_numpy(np.stack([(s[0].astype(np.float32) / 255.0 - 0.5).transpose(2, 0, 1) for s in samples]))
+        x = torch.from_numpy(np.stack([features(s[0], kind).transpose(2, 0, 1) for s in samples]))
         y = torch.from_numpy(np.stack([s[1][None] for s in samples]))
         opt.zero_grad()
-        loss = loss_fn(model(x), y)
+        loss = loss_fn(model(x), y, loss_kind)
         loss.backward()
         opt.step()
         sched.step()
         running.append(loss.item())
         if step % every == 0 or step == steps:
-            v = float(np.mean(evaluate(model, val)))
+            v = float(np.mean(evaluate(model, val, long_side, kind)))
             history.append((step, float(np.mean(running)), v))
             running = []
             print(f"[{label}] step {step}/{steps} loss {history[-1][1]:.3f} val IoU {v:.3f} "
@@ -242,17 +282,27 @@ def train(train_set: list[Pair], val: list[Pair], steps: int, seed: int, design:
 
 def export(model: UNet, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    dummy = torch.from_numpy(np.zeros((1, 3, 128, 160), np.float32))
+    dummy = torch.from_numpy(np.zeros((1, model.enc[0][0].in_channels, 128, 160), np.float32))
     torch.onnx.export(model, dummy, str(path), input_names=["image"], output_names=["logit"], opset_version=17,
                       dynamo=False, dynamic_axes={"image": {2: "rows", 3: "cols"}, "logit": {2: "rows", 3: "cols"}})
 
 
-def opencv_ious(path: Path, pairs: list[Pair], multiple: int) -> list[float]:
+def _loaded(path: Path, design: str):  # noqa: ANN202 (a segmenter.Segmenter)
+    """The exported file through OpenCV, set up as its card (not written yet) will say."""
+    from groundstation.perception import segmenter
+
+    d = DESIGNS[design]
+    seg = segmenter.load.__wrapped__(path)  # not the cache: this file was just written
+    seg.multiple, seg.long_side = 2 ** (len(d["channels"]) - 1), d.get("long_side", DEFAULT_LONG_SIDE)
+    seg.kind = d.get("features", "bgr")
+    return seg
+
+
+def opencv_ious(path: Path, pairs: list[Pair], design: str) -> list[float]:
     """The exported file, read back through OpenCV as the ground station runs it."""
     from groundstation.perception import segmenter
 
-    seg = segmenter.load.__wrapped__(path)  # not the cache: this file was just written (its card not yet)
-    seg.multiple = multiple
+    seg = _loaded(path, design)
     return [iou(segmenter.segment(p.image, seg) > 0, p.mask) for p in pairs]
 
 
@@ -268,7 +318,7 @@ def figure(runs: dict[str, list[tuple[int, float, float]]], otsu: float, path: P
         a.plot(steps, [h[1] for h in hist], label=name)
         b.plot(steps, [h[2] for h in hist], label=name)
     b.axhline(otsu, color="grey", ls="--", label=f"plain Otsu {otsu:.2f}")
-    a.set(xlabel="step (batch of 8)", ylabel="training loss (BCE + Dice)", title="training")
+    a.set(xlabel="step (batch of 8)", ylabel="training loss (BCE + Dice or Lovasz)", title="training")
     b.set(xlabel="step (batch of 8)", ylabel="mean IoU", title="validation cut (real photos)", ylim=(0, 1))
     a.legend(fontsize=7)
     b.legend(fontsize=7)
@@ -277,12 +327,11 @@ def figure(runs: dict[str, list[tuple[int, float, float]]], otsu: float, path: P
     fig.savefig(path, dpi=90)
 
 
-def examples(path: Path, pairs: list[Pair], model_path: Path, multiple: int, n: int = 8) -> None:
+def examples(path: Path, pairs: list[Pair], model_path: Path, design: str, n: int = 8) -> None:
     """Photo / truth / segmenter's mask of the first ``n`` validation images, one column each."""
     from groundstation.perception import segmenter
 
-    seg = segmenter.load.__wrapped__(model_path)
-    seg.multiple = multiple
+    seg = _loaded(model_path, design)
     columns = []
     for p in pairs[:n]:
         found = segmenter.segment(p.image, seg) > 0
@@ -301,6 +350,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=1600, help="steps of the final run")
     ap.add_argument("--model", type=Path, default=MODEL)
     ap.add_argument("--figure", type=Path, default=FIGURE)
+    ap.add_argument("--probe", default="", help="comma-separated designs (e.g. B,B-lab) to train for --compare-steps "
+                    "on the real + AI data and score on the validation cut, appended to --probe-log; nothing exported")
+    ap.add_argument("--design", default="", help="skip the comparisons: train this design (on the real + AI data) "
+                    "for --steps; the card records the earlier comparisons (this card's) and --probe-log's probes")
+    ap.add_argument("--probe-log", type=Path, default=ROOT / "out" / "segmenter_probes.json")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
@@ -313,38 +367,44 @@ def main(argv: list[str] | None = None) -> int:
           f"{[p.n for p in val]}; training {len(train_real)} real + {len(train_all) - len(train_real)} AI; "
           f"plain Otsu on the cut {np.mean(otsu):.3f}", flush=True)
     runs, compare = {}, {}
-    # 1. do the AI-generated images help? design A, the same number of steps both ways
-    for name, subset in (("real only", train_real), ("real + AI", train_all)):
-        model, hist = train(subset, val, args.compare_steps, args.seed, "A", label=f"compare, A, {name}")
-        runs[f"A, {name}, {args.compare_steps} steps"] = hist
-        compare[f"A, {name}"] = {"steps": args.compare_steps, "train_images": len(subset),
-                                 "val_mean_iou": round(hist[-1][2], 4)}
-    use_ai = compare["A, real + AI"]["val_mean_iou"] > compare["A, real only"]["val_mean_iou"]
-    final_set, data_name = (train_all, "real + AI") if use_ai else (train_real, "real only")
-    print(f"AI images {'help' if use_ai else 'do not help'} on the validation cut: {compare}", flush=True)
-    # 2. on the chosen data, the same steps: B (wider context: one more pooling, larger crops) and C (wider
-    # layers); A underfits (its training IoU on the real photos is about that of the validation cut)
-    for name in ("B", "C"):
-        model, hist = train(final_set, val, args.compare_steps, args.seed, name, label=f"compare, {name}, {data_name}")
-        runs[f"{name}, {data_name}, {args.compare_steps} steps"] = hist
-        compare[f"{name}, {data_name}"] = {"steps": args.compare_steps, "train_images": len(final_set),
-                                           "val_mean_iou": round(hist[-1][2], 4)}
-    design = max("ABC", key=lambda k: (compare[f"{k}, {data_name}"]["val_mean_iou"], k == "A"))
-    print(f"design {design} on {data_name} for the final run: {compare}", flush=True)
+    if args.probe:
+        log = json.loads(args.probe_log.read_text()) if args.probe_log.is_file() else {}
+        for name in args.probe.split(","):
+            t0 = time.perf_counter()
+            model, hist = train(train_all, val, args.compare_steps, args.seed, name, label=f"probe, {name}")
+            log[f"{name}, real + AI"] = {"steps": args.compare_steps, "train_images": len(train_all), "seed": args.seed,
+                                         "val_mean_iou": round(hist[-1][2], 4), "s": round(time.perf_counter() - t0, 1),
+                                         "history": hist}
+            args.probe_log.parent.mkdir(parents=True, exist_ok=True)
+            args.probe_log.write_text(json.dumps(log, indent=1) + "\n")
+        return 0
+    if args.design:
+        design, use_ai, final_set, data_name = args.design, True, train_all, "real + AI"
+        old = json.loads(args.model.with_suffix(".json").read_text()) if args.model.with_suffix(".json").is_file() else {}
+        compare = {k: v for k, v in old.get("designs_scored", {}).items() if k.split(",")[0] in "ABC"}
+        probes = json.loads(args.probe_log.read_text()) if args.probe_log.is_file() else {}
+        for name, rec in probes.items():
+            compare[f"probe {name}"] = {k: v for k, v in rec.items() if k != "history"}
+            runs[f"probe {name}, {rec['steps']} steps"] = rec["history"]
+    else:
+        design, use_ai, final_set, data_name = _compare(args, train_all, train_real, val, runs, compare)
     t_final = time.perf_counter()
     model, hist = train(final_set, val, args.steps, args.seed, design, label=f"final, {design}")
     final_s = time.perf_counter() - t_final
     runs[f"final: {design}, {data_name}, {args.steps} steps"] = hist
     export(model, args.model)
-    ious = opencv_ious(args.model, val, 2 ** (len(DESIGNS[design]["channels"]) - 1))
-    torch_ious = evaluate(model, val)
     d = DESIGNS[design]
+    kind, long_side = d.get("features", "bgr"), d.get("long_side", DEFAULT_LONG_SIDE)
+    ious = opencv_ious(args.model, val, design)
+    torch_ious = evaluate(model, val, long_side, kind)
     card = {
         "model": args.model.name, "bytes": args.model.stat().st_size,
         "parameters": int(sum(p.numel() for p in model.parameters())), "design": design,
         "architecture": f"U-Net {'-'.join(map(str, d['channels']))} channels, {len(d['channels']) - 1} poolings, "
-                        "BN+ReLU, transposed-conv upsampling, 1 logit per pixel; input BGR/255 - 0.5, NCHW",
-        "input_long_side_px": DEFAULT_LONG_SIDE, "input_multiple_px": 2 ** (len(d["channels"]) - 1),
+                        f"BN+ReLU, transposed-conv upsampling, 1 logit per pixel; input {FEATURES[kind]} channels "
+                        f"({kind}, segmenter.features), NCHW",
+        "input_long_side_px": long_side, "input_multiple_px": 2 ** (len(d["channels"]) - 1),
+        "input_features": kind, "loss": d.get("loss", "bce_dice"), "real_weight": d.get("real_weight"),
         "threshold_probability": 0.5, "train_crop_px": d["crop"], "train_crop_min_side": d["min_crop"],
         "seed": args.seed, "steps": args.steps, "batch": 8,
         "epochs_equivalent": round(args.steps * 8 / len(final_set), 1),
@@ -365,11 +425,35 @@ def main(argv: list[str] | None = None) -> int:
     }
     args.model.with_suffix(".json").write_text(json.dumps(card, indent=1) + "\n")
     figure(runs, float(np.mean(otsu)), args.figure)
-    examples(args.figure.with_name("segmenter_validation.jpg"), val, args.model, card["input_multiple_px"])
+    examples(args.figure.with_name("segmenter_validation.jpg"), val, args.model, design)
     print(f"validation mean IoU {card['validation_mean_iou']} (OpenCV; torch {card['validation_mean_iou_torch']}) "
           f"vs plain Otsu {card['validation_otsu_mean_iou']}; wrote {args.model} ({card['bytes']} bytes), "
           f"{args.figure}; {card['total_s']:.0f} s in all", flush=True)
     return 0
+
+
+def _compare(args: argparse.Namespace, train_all: list[Pair], train_real: list[Pair], val: list[Pair],
+             runs: dict, compare: dict) -> tuple[str, bool, list[Pair], str]:
+    """The original decisions (module docstring): AI images or not on design A, then A / B / C."""
+    # 1. do the AI-generated images help? design A, the same number of steps both ways
+    for name, subset in (("real only", train_real), ("real + AI", train_all)):
+        model, hist = train(subset, val, args.compare_steps, args.seed, "A", label=f"compare, A, {name}")
+        runs[f"A, {name}, {args.compare_steps} steps"] = hist
+        compare[f"A, {name}"] = {"steps": args.compare_steps, "train_images": len(subset),
+                                 "val_mean_iou": round(hist[-1][2], 4)}
+    use_ai = compare["A, real + AI"]["val_mean_iou"] > compare["A, real only"]["val_mean_iou"]
+    final_set, data_name = (train_all, "real + AI") if use_ai else (train_real, "real only")
+    print(f"AI images {'help' if use_ai else 'do not help'} on the validation cut: {compare}", flush=True)
+    # 2. on the chosen data, the same steps: B (wider context: one more pooling, larger crops) and C (wider
+    # layers); A underfits (its training IoU on the real photos is about that of the validation cut)
+    for name in ("B", "C"):
+        model, hist = train(final_set, val, args.compare_steps, args.seed, name, label=f"compare, {name}, {data_name}")
+        runs[f"{name}, {data_name}, {args.compare_steps} steps"] = hist
+        compare[f"{name}, {data_name}"] = {"steps": args.compare_steps, "train_images": len(final_set),
+                                           "val_mean_iou": round(hist[-1][2], 4)}
+    design = max("ABC", key=lambda k: (compare[f"{k}, {data_name}"]["val_mean_iou"], k == "A"))
+    print(f"design {design} on {data_name} for the final run: {compare}", flush=True)
+    return design, use_ai, final_set, data_name
 
 
 if __name__ == "__main__":

@@ -60,9 +60,32 @@ def as_bgr8(image: np.ndarray) -> np.ndarray:
     raise PerceptionError(f"the segmenter needs an 8-bit grey, BGR or BGRA image, got shape {image.shape}")
 
 
-def to_blob(image: np.ndarray, long_side: int = DEFAULT_LONG_SIDE, multiple: int = DEFAULT_MULTIPLE) -> np.ndarray:
-    """The network's input: float32 NCHW (1, 3, rows, cols), BGR scaled to -0.5..0.5, downscaled by area
-    averaging (the training photos, 256 px, exactly so)."""
+#: Input channel sets (the card's ``input_features``): the BGR frame, optionally with its CIE Lab
+#: colour (OpenCV's 8-bit Lab) and a local-texture channel (standard deviation of grey in a 5 x 5 window).
+FEATURES = {"bgr": 3, "bgr+lab": 6, "bgr+lab+tex": 7}
+
+
+def features(small: np.ndarray, kind: str = "bgr") -> np.ndarray:
+    """(rows, cols, channels) float32 network input for an already downscaled 8-bit BGR image:
+    BGR / 255 - 0.5, then for ``bgr+lab`` Lab / 255 - 0.5, for ``bgr+lab+tex`` also 4 x the local
+    standard deviation of grey / 255 (5 x 5 box). The training script calls this on its crops."""
+    if kind not in FEATURES:
+        raise PerceptionError(f"unknown segmenter input features {kind!r} (known: {', '.join(FEATURES)})")
+    scale, half = np.float32(1.0 / 255.0), np.float32(0.5)
+    planes = [small.astype(np.float32) * scale - half]
+    if kind != "bgr":
+        planes.append(cv2.cvtColor(small, cv2.COLOR_BGR2Lab).astype(np.float32) * scale - half)
+    if kind == "bgr+lab+tex":
+        grey = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY).astype(np.float32) * scale
+        mean, sq = cv2.blur(grey, (5, 5)), cv2.blur(grey * grey, (5, 5))
+        planes.append((4.0 * np.sqrt(np.maximum(sq - mean * mean, 0.0)))[..., None])
+    return planes[0] if len(planes) == 1 else np.concatenate(planes, axis=2)
+
+
+def to_blob(image: np.ndarray, long_side: int = DEFAULT_LONG_SIDE, multiple: int = DEFAULT_MULTIPLE,
+            kind: str = "bgr") -> np.ndarray:
+    """The network's input: float32 NCHW (1, channels, rows, cols) from :func:`features` of the frame
+    downscaled by area averaging (the training photos, 256 px, exactly so)."""
     bgr = as_bgr8(image)
     rows, cols = input_size(bgr.shape[0], bgr.shape[1], long_side, multiple)
     if min(bgr.shape[0] / rows, bgr.shape[1] / cols) > 2.0:
@@ -70,7 +93,7 @@ def to_blob(image: np.ndarray, long_side: int = DEFAULT_LONG_SIDE, multiple: int
         # integer path); area averaging straight from 1288 x 964 costs about 10 ms, this under 1 ms
         bgr = cv2.resize(bgr, (2 * cols, 2 * rows), interpolation=cv2.INTER_LINEAR)
     small = cv2.resize(bgr, (cols, rows), interpolation=cv2.INTER_AREA)
-    return (small.astype(np.float32) * np.float32(1.0 / 255.0) - np.float32(0.5)).transpose(2, 0, 1)[None]
+    return np.ascontiguousarray(features(small, kind).transpose(2, 0, 1)[None])
 
 
 @dataclass
@@ -82,14 +105,15 @@ class Segmenter:
     card: dict[str, Any]
     long_side: int = DEFAULT_LONG_SIDE
     multiple: int = DEFAULT_MULTIPLE
+    kind: str = "bgr"
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def blob(self, image: np.ndarray) -> np.ndarray:
         """The network's input for one frame (:func:`to_blob` at this network's size)."""
-        return to_blob(image, self.long_side, self.multiple)
+        return to_blob(image, self.long_side, self.multiple, self.kind)
 
     def logits(self, blob: np.ndarray) -> np.ndarray:
-        """(rows, cols) float32 logits for one (1, 3, rows, cols) blob."""
+        """(rows, cols) float32 logits for one (1, channels, rows, cols) blob."""
         with self._lock:
             self.net.setInput(blob)
             out = self.net.forward()
@@ -110,7 +134,7 @@ def load(path: str | Path = MODEL_PATH) -> Segmenter:
     card_path = path.with_suffix(".json")
     card = json.loads(card_path.read_text()) if card_path.is_file() else {}
     return Segmenter(net, path, card, int(card.get("input_long_side_px", DEFAULT_LONG_SIDE)),
-                     int(card.get("input_multiple_px", DEFAULT_MULTIPLE)))
+                     int(card.get("input_multiple_px", DEFAULT_MULTIPLE)), str(card.get("input_features", "bgr")))
 
 
 def probability(image: np.ndarray, segmenter: Segmenter | None = None) -> np.ndarray:

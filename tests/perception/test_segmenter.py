@@ -30,7 +30,8 @@ def test_the_model_ships_with_the_package_and_opencv_reads_it() -> None:
     net = cv2.dnn.readNetFromONNX(str(segmenter.MODEL_PATH))
     card = json.loads(segmenter.MODEL_PATH.with_suffix(".json").read_text())
     rows, cols = segmenter.input_size(964, 1288, card["input_long_side_px"], card["input_multiple_px"])
-    net.setInput(np.zeros((1, 3, rows, cols), np.float32))
+    channels = segmenter.FEATURES[card.get("input_features", "bgr")]
+    net.setInput(np.zeros((1, channels, rows, cols), np.float32))
     assert net.forward().shape == (1, 1, rows, cols)
     assert segmenter.MODEL_PATH.stat().st_size < 5_000_000
 
@@ -62,6 +63,24 @@ def test_output_has_the_input_size(shape: tuple[int, ...]) -> None:
     assert prob.dtype == np.float32 and 0.0 <= prob.min() and prob.max() <= 1.0
     assert set(np.unique(mask)) <= {0, 1}
     assert np.mean(mask.astype(bool) == (prob > 0.5)) > 0.99  # the same decision either way
+
+
+def test_the_input_channels_are_those_the_card_names() -> None:
+    small = np.random.default_rng(2).integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    bgr = segmenter.features(small, "bgr")
+    assert bgr.shape == (48, 64, 3) and bgr.dtype == np.float32
+    assert np.allclose(bgr, small / 255.0 - 0.5, atol=1e-6)
+    lab = segmenter.features(small, "bgr+lab")
+    assert lab.shape == (48, 64, 6) and np.array_equal(lab[..., :3], bgr)
+    assert np.allclose(lab[..., 3:], cv2.cvtColor(small, cv2.COLOR_BGR2Lab) / 255.0 - 0.5, atol=1e-6)
+    tex = segmenter.features(small, "bgr+lab+tex")[..., 6]
+    flat = segmenter.features(np.full((48, 64, 3), 90, np.uint8), "bgr+lab+tex")[..., 6]
+    assert tex.mean() > 0.1 and np.abs(flat).max() < 1e-3  # noise is texture, a flat grey is not
+    with pytest.raises(PerceptionError, match="unknown segmenter input features"):
+        segmenter.features(small, "rgb")
+    seg = segmenter.load()
+    assert seg.kind == seg.card.get("input_features", "bgr")
+    assert seg.blob(small).shape[1] == segmenter.FEATURES[seg.kind]
 
 
 def test_the_functions_are_pure_and_the_loader_cached() -> None:
