@@ -159,3 +159,16 @@ def test_no_file_over_500_lines() -> None:
     long = {str(p.relative_to(PACKAGE.parent)): n for p in modules().values()
             if (n := len(p.read_text().splitlines())) > MAX_LINES}
     assert not long, f"files over {MAX_LINES} lines: {long}"
+
+
+def test_test_modules_outside_packages_have_unique_names() -> None:
+    """pytest imports a test file outside a package by its bare name (rootdir-relative with
+    pythonpath = tests): two tests/*/test_x.py without __init__.py stop the whole run at collection
+    (tests/planning/test_progress.py and tests/service/test_progress.py did)."""
+    tests = Path(__file__).resolve().parent
+    seen: dict[str, list[str]] = {}
+    for path in tests.rglob("test_*.py"):
+        if not (path.parent / "__init__.py").exists():
+            seen.setdefault(path.name, []).append(str(path.relative_to(tests)))
+    clashes = {name: paths for name, paths in seen.items() if len(paths) > 1}
+    assert not clashes, f"rename one of each (or add __init__.py): {clashes}"
