@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+import shapely
 from shapely.geometry import Point, mapping
 from shapely.geometry.base import BaseGeometry
 
@@ -36,6 +38,29 @@ from groundstation.planning.missions import launch_points
 def _feature(geom_enu: BaseGeometry, frame: LocalFrame, **properties: Any) -> dict[str, Any]:
     geometry = mapping(frame.geom_to_wgs84(geom_enu)) if not geom_enu.is_empty else None
     return {"type": "Feature", "geometry": _rounded(geometry), "properties": _clean(properties)}
+
+
+def _features(geoms_enu: Sequence[BaseGeometry], frame: LocalFrame,
+              properties: Iterable[dict[str, Any]]) -> Iterator[dict[str, Any]]:
+    """:func:`_feature` of many geometries with one coordinate transformation for all of them (a plan of
+    thousands of sorties has tens of thousands of legs and waypoints)."""
+    if not len(geoms_enu):
+        return
+    wgs = shapely.transform(np.asarray(geoms_enu, dtype=object),
+                            lambda xy: np.column_stack(frame.to_wgs84(xy[:, 0], xy[:, 1])))
+    for geom, props in zip(wgs, properties):
+        geometry = mapping(geom) if not geom.is_empty else None
+        yield {"type": "Feature", "geometry": _rounded(geometry), "properties": _clean(props)}
+
+
+def _points(east_north: np.ndarray, frame: LocalFrame, properties: Iterable[dict[str, Any]]
+            ) -> Iterator[dict[str, Any]]:
+    """Point features of (n, 2) ENU coordinates, transformed together, rounded as :func:`_rounded` does."""
+    if not len(east_north):
+        return
+    lon, lat = frame.to_wgs84(east_north[:, 0], east_north[:, 1])
+    for x, y, props in zip(np.round(lon, 8).tolist(), np.round(lat, 8).tolist(), properties):
+        yield {"type": "Feature", "geometry": {"type": "Point", "coordinates": [x, y]}, "properties": _clean(props)}
 
 
 def _rounded(geometry: Any) -> Any:
@@ -62,16 +87,15 @@ def _slick_features(plan: Plan) -> Iterator[dict[str, Any]]:
 def _uav_features(uav: CoveragePlan, frame: LocalFrame) -> Iterator[dict[str, Any]]:
     yield _feature(uav.path, frame, kind="uav_path", vehicle_id=uav.vehicle_id, method=uav.method,
                    length_m=round(uav.path.length, 1))
-    for index, leg in enumerate(uav.spray_legs):
-        yield _feature(leg, frame, kind="spray_leg", vehicle_id=uav.vehicle_id, index=index,
-                       length_m=round(leg.length, 1))
+    legs = list(uav.spray_legs)
+    lengths = shapely.length(np.asarray(legs, dtype=object)).tolist() if legs else []
+    yield from _features(legs, frame, (dict(kind="spray_leg", vehicle_id=uav.vehicle_id, index=index,
+                                            length_m=round(length, 1)) for index, length in enumerate(lengths)))
     yield _feature(uav.swaths, frame, kind="swath", vehicle_id=uav.vehicle_id,
                    swath_width_m=uav.swath_width_m, area_m2=round(uav.swaths.area, 1))
-    index = 0
-    for sortie_index, sortie in enumerate(uav.sorties):
-        for waypoint in sortie.waypoints:
-            yield _waypoint_feature(waypoint, frame, "uav_waypoint", uav.vehicle_id, index, sortie=sortie_index)
-            index += 1
+    numbered = [(k, w) for k, sortie in enumerate(uav.sorties) for w in sortie.waypoints]
+    yield from _waypoint_features([w for _, w in numbered], frame, "uav_waypoint", uav.vehicle_id,
+                                  [{"sortie": k} for k, _ in numbered])
     yield from _station_features(uav, frame)
 
 
@@ -85,19 +109,21 @@ def _station_features(uav: CoveragePlan, frame: LocalFrame) -> Iterator[dict[str
         yield _feature(Point(east, north), frame, kind="vessel_station", vehicle_id=uav.vehicle_id, sorties=sorties)
 
 
-def _waypoint_feature(waypoint: Waypoint, frame: LocalFrame, kind: str, vehicle_id: str, index: int,
-                      **extra: Any) -> dict[str, Any]:
-    aim = None if waypoint.aim_deg is None else round(waypoint.aim_deg, 1)
-    return _feature(Point(waypoint.east_m, waypoint.north_m), frame, kind=kind, vehicle_id=vehicle_id,
-                    index=index, alt_m=waypoint.alt_m, spray_on=waypoint.spray_on, aim_deg=aim, **extra)
+def _waypoint_features(waypoints: Sequence[Waypoint], frame: LocalFrame, kind: str, vehicle_id: str,
+                       extra: Sequence[dict[str, Any]] | None = None) -> Iterator[dict[str, Any]]:
+    """One Point feature per waypoint, numbered from 0, with its altitude, sprayer and aim."""
+    xy = np.array([(w.east_m, w.north_m) for w in waypoints], float).reshape(-1, 2)
+    props = ({"kind": kind, "vehicle_id": vehicle_id, "index": index, "alt_m": w.alt_m, "spray_on": w.spray_on,
+              "aim_deg": None if w.aim_deg is None else round(w.aim_deg, 1), **(extra[index] if extra else {})}
+             for index, w in enumerate(waypoints))
+    yield from _points(xy, frame, props)
 
 
 def _asv_features(asv: BorderPlan, frame: LocalFrame) -> Iterator[dict[str, Any]]:
     yield _feature(asv.path, frame, kind="asv_path", vehicle_id=asv.vehicle_id, method=asv.method,
                    completed=asv.completed, stalled=asv.stalled, entered_oil=asv.entered_oil,
                    length_m=round(asv.path.length, 1), note=asv.note)
-    for index, waypoint in enumerate(asv.waypoints):
-        yield _waypoint_feature(waypoint, frame, "asv_waypoint", asv.vehicle_id, index)
+    yield from _waypoint_features(list(asv.waypoints), frame, "asv_waypoint", asv.vehicle_id)
 
 
 def _launch_features(plan: Plan) -> Iterator[dict[str, Any]]:
