@@ -3,9 +3,10 @@
 Most of the real-autopilot tier (``sitl``) waits on the simulated clock: PX4 and ArduRover fly in
 lockstep at ``--speed 4``, so a lane of them leaves most of the CPU to the rest. The lanes:
 
-- ``core``: everything not marked ``sitl`` (its output streams live);
+- ``core``: everything not marked ``sitl`` or ``cpu_heavy`` (its output streams live);
 - ``sitl``: the tier, one autopilot test at a time: the PX4 half (the whole operation on real PX4
-  first), then the ArduRover half (the whole operation with both autopilots real last).
+  first), then the ArduRover half (the whole operation with both autopilots real last), then the
+  ``cpu_heavy`` tests of :data:`HEAVY_FILES` (once no autopilot runs).
 
 Why not more lanes: a third (PX4 and ArduRover side by side) was tried on this 2-core machine and
 starved the autopilots themselves (PX4's dataman timed out writing a 1,500-item mission, then its
@@ -33,6 +34,10 @@ PX4_FILES = ["tests/sitl/test_px4_operation.py", "tests/conformance/test_px4_con
              "tests/sitl/test_px4_link.py", "tests/sitl/test_harness.py"]
 BOAT_FILES = ["tests/sitl/test_ardurover.py", "tests/sitl/test_ardurover_signing.py",
               "tests/conformance/test_asv_conformance.py", "tests/sitl/test_asv_operation.py"]
+#: Files holding ``cpu_heavy`` tests (planning the huge real slicks: 1-1.5 min each under load): the SITL lane
+#: runs those tests after the autopilots, where the core lane would have had them on its critical path.
+HEAVY_FILES = ["tests/planning/test_border_scale.py", "tests/planning/test_contour_properties.py",
+               "tests/test_cli_plan_real.py"]
 
 
 def lanes(extra: list[str]) -> dict[str, list[str]]:
@@ -41,8 +46,8 @@ def lanes(extra: list[str]) -> dict[str, list[str]]:
     unplaced = sorted(set(sitl) - set(PX4_FILES) - set(BOAT_FILES))    # a new SITL module: after the PX4 half
     base = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--durations=15", *extra]
     return {
-        "core": [*base, "-m", "not sitl", "tests"],
-        "sitl": [*base, "-m", "sitl", *PX4_FILES, *unplaced, *BOAT_FILES],       # files run in the order given
+        "core": [*base, "-m", "not sitl and not cpu_heavy", "tests"],
+        "sitl": [*base, "-m", "sitl or cpu_heavy", *PX4_FILES, *unplaced, *BOAT_FILES, *HEAVY_FILES],  # in this order
     }
 
 

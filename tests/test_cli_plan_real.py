@@ -15,6 +15,7 @@ REAL = {"taylor": ("noaa-nesdis", "20190417_2351.shp"), "ksat": ("ksat", "RS2_20
         "may14": ("noaa-nesdis", "Overflight1050_May14.shp")}
 
 
+@pytest.mark.cpu_heavy
 @pytest.mark.parametrize("name", sorted(REAL))
 def test_a_real_outline_plans_at_the_default_vehicles_and_its_sprayed_legs_cover_it(tmp_path: Path,
                                                                                      name: str) -> None:

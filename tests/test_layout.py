@@ -172,3 +172,22 @@ def test_test_modules_outside_packages_have_unique_names() -> None:
             seen.setdefault(path.name, []).append(str(path.relative_to(tests)))
     clashes = {name: paths for name, paths in seen.items() if len(paths) > 1}
     assert not clashes, f"rename one of each (or add __init__.py): {clashes}"
+
+
+def test_every_cpu_heavy_test_runs_in_a_lane_of_make_test() -> None:
+    """``make test``'s core lane skips ``cpu_heavy`` tests; the SITL lane runs only the files it lists,
+    so a cpu_heavy test in any other file would never run (scripts/test_lanes.py)."""
+    import importlib.util
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("test_lanes", root / "scripts" / "test_lanes.py")
+    assert spec is not None and spec.loader is not None
+    lanes = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(lanes)
+    marked = {str(p.relative_to(root)) for p in (root / "tests").rglob("test_*.py")
+              if re.search(r"^\s*@pytest\.mark\.cpu_heavy\b", p.read_text(), re.M)}
+    assert marked and marked <= set(lanes.HEAVY_FILES), sorted(marked - set(lanes.HEAVY_FILES))
+    commands = lanes.lanes([])
+    assert "not cpu_heavy" in " ".join(commands["core"]) and "cpu_heavy" in " ".join(commands["sitl"])
+    assert all(f in commands["sitl"] for f in lanes.HEAVY_FILES)

@@ -24,7 +24,6 @@ from groundstation.commands.plan_report import (DEFAULT_STANDOFF_M, build_report
                                                 launch_points, launch_warnings, moves_line, print_compare,
                                                 where_lines)
 from groundstation.errors import InputError
-from groundstation.planning import progress
 
 if TYPE_CHECKING:  # the heavy modules are imported where they are used: `groundstation --help` stays cheap
     from groundstation.geo import LocalFrame
@@ -415,6 +414,7 @@ def _write_and_summarise(plan: Plan, args: argparse.Namespace, out: Path, uav: V
                          homes: list[tuple[float, float]], starts: list[tuple[float, float]],
                          points: dict[str, dict[str, Any]], messages: list[str]) -> int:
     from groundstation.commands.plan_report import centroid_latlon, vessel_lines
+    from groundstation.planning import progress
     from groundstation.io.geojson import write_geojson
     from groundstation.io.kml import write_kml
     from groundstation.planning.capacity import capacity_line

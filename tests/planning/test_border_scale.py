@@ -136,6 +136,7 @@ def _home(spill: Spill):
     return GeoPoint(float(lat), float(lon), 0.0)
 
 
+@pytest.mark.cpu_heavy
 def test_shell_glider_eleven_records_keep_the_rules_on_every_leg() -> None:
     from groundstation.io.spill import read_spill
 

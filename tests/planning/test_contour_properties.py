@@ -58,6 +58,7 @@ def test_multipart_slicks_with_holes(geom) -> None:
     _plan_and_check(geom)
 
 
+@pytest.mark.cpu_heavy
 @settings(max_examples=15, deadline=None)
 @given(stars(), st.floats(2.0, 40.0), st.floats(15.0, 60.0))
 def test_any_offset_and_spacing(geom, kappa: float, spacing_m: float) -> None:
