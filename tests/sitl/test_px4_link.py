@@ -140,13 +140,29 @@ async def test_identical_reupload_flies_from_item_0(px4, link: Px4Link) -> None:
         await link.start_mission()
         start = len(watch.seen)
         first_wp = await watch.until(lambda s: s.mission_current >= 1, 60, "past the first waypoint", since=start)
-        assert first_wp.mode == "MISSION" and first_wp.mission_current == 2, first_wp  # the leg, not the RTL item
-        assert not any(s.mode == "RETURN_TO_LAUNCH" for s in watch.seen[start:watch.seen.index(first_wp)])
+        # the sprayer-on item after the first waypoint (PX4 may report it for a moment) or the leg, not the RTL item
+        assert first_wp.mode == "MISSION" and first_wp.mission_current in (1, 2), first_wp
+        leg = await watch.until(lambda s: s.mission_current >= 2, 60, "on the leg", since=start)
+        assert leg.mission_current in (2, 3), leg  # the leg or the sprayer-off item at its end: still the sortie
+        assert not any(s.mode == "RETURN_TO_LAUNCH" for s in watch.seen[start:watch.seen.index(leg)])
         await watch.until(lambda s: s.mode == "RETURN_TO_LAUNCH" and s.mission_current == len(SORTIE) - 1, 90,
                           "RTL at the end")
         await landed(watch)
+    except BaseException:
+        await _bring_down(link, watch)  # the next test of this PX4 must find it on the ground, not mid-sortie
+        raise
     finally:
         await watch.stop()
+
+
+async def _bring_down(link: Px4Link, watch: Watch) -> None:
+    """After a failed flight: return to launch and wait until it is disarmed on the ground (best effort)."""
+    try:
+        if watch.seen and watch.seen[-1].armed:
+            await link.return_to_launch()
+            await landed(watch)
+    except Exception:  # noqa: BLE001 - the test's own failure is the one to report
+        pass
 
 
 async def test_do_item_with_a_global_frame_is_refused_and_px4_keeps_its_mission(link: Px4Link) -> None:
