@@ -36,8 +36,7 @@ from groundstation.planning.missions import launch_points
 
 
 def _feature(geom_enu: BaseGeometry, frame: LocalFrame, **properties: Any) -> dict[str, Any]:
-    geometry = mapping(frame.geom_to_wgs84(geom_enu)) if not geom_enu.is_empty else None
-    return {"type": "Feature", "geometry": _rounded(geometry), "properties": _clean(properties)}
+    return next(_features([geom_enu], frame, [properties]))
 
 
 def _features(geoms_enu: Sequence[BaseGeometry], frame: LocalFrame,
