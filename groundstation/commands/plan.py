@@ -286,17 +286,6 @@ def _params(args: argparse.Namespace, asv: VehicleProfile) -> tuple[CoveragePara
 # ----------------------------------------------------------------------------- outputs
 
 
-def _loop_time_s(border: BorderPlan, asv: VehicleProfile) -> float:
-    import numpy as np
-
-    from groundstation.planning.metrics import mission_time_s
-
-    xy = np.array([(w.east_m, w.north_m) for w in border.waypoints]).reshape(-1, 2)
-    # a loop goes back to its first waypoint; a team's arc ends at its hand-over point
-    loop = np.vstack([xy, xy[:1]]) if len(xy) > 2 and border.path.is_closed else xy
-    return mission_time_s(loop, asv.cruise_speed_mps, asv.accel_mps2)
-
-
 def _compare(spill: Spill, asv: VehicleProfile, border: BorderParams, start_enu: tuple[float, float]) -> list[dict]:
     from groundstation.planning.compare import compare_methods
 
@@ -346,10 +335,9 @@ def _point_names(kind: str, count: int) -> list[str]:
 
 def _with_asv_times(plan: Plan, asv: VehicleProfile) -> Plan:
     """Add the loop's estimated time (speed/acceleration model) to each ASV's metrics when the planner did not."""
-    timed = tuple(b if "mission_time_s" in b.metrics or not b.waypoints else
-                  dataclasses.replace(b, metrics={**b.metrics, "mission_time_s": _loop_time_s(b, asv)})
-                  for b in plan.asv)
-    return dataclasses.replace(plan, asv=timed)
+    from groundstation.planning.capacity import timed_loop
+
+    return dataclasses.replace(plan, asv=tuple(timed_loop(b, asv) for b in plan.asv))
 
 
 def run(args: argparse.Namespace) -> int:

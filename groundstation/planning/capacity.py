@@ -17,11 +17,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
+
+import numpy as np
 
 from groundstation.errors import InputError
 from groundstation.model import BorderPlan, CoveragePlan, VehicleProfile
+from groundstation.planning.metrics import mission_time_s
 
 #: Default working day of a response team (daylight operations).
 OPERATING_HOURS_PER_DAY = 10.0
@@ -86,6 +89,19 @@ def uav_work(plan: CoveragePlan, uav: VehicleProfile, refill_s: float, vessel_sp
     return VehicleWork(plan.vehicle_id, "uav", flights_s + refill_total + wait_total, spraying_s,
                        max(0.0, flights_s - spraying_s - vertical_s), refill_total, wait_total, len(plan.sorties),
                        float(sum(s.product_kg for s in plan.sorties)))
+
+
+def timed_loop(border: BorderPlan, asv: VehicleProfile) -> BorderPlan:
+    """The ASV's plan with ``mission_time_s`` in its metrics where the planner left it out: its waypoints as
+    sailed (back to the first when the path is a closed loop; a team's arc ends at its hand-over point) at
+    its speed and acceleration."""
+    if "mission_time_s" in border.metrics or not border.waypoints:
+        return border
+    xy = np.array([(w.east_m, w.north_m) for w in border.waypoints], dtype=float).reshape(-1, 2)
+    if border.path.is_closed and len(xy) > 2:
+        xy = np.vstack([xy, xy[:1]])
+    return replace(border, metrics={**border.metrics,
+                                    "mission_time_s": mission_time_s(xy, asv.cruise_speed_mps, asv.accel_mps2)})
 
 
 def asv_work(plan: BorderPlan) -> VehicleWork:

@@ -13,7 +13,6 @@ from concurrent.futures import Executor
 from dataclasses import dataclass, replace
 from typing import Any
 
-import numpy as np
 from shapely.geometry import mapping
 
 from groundstation.errors import InputError
@@ -23,9 +22,8 @@ from groundstation.model import (
 )
 from groundstation.io.qgc import plan_json
 from groundstation.io.wpl import wpl_text
-from groundstation.planning.capacity import OPERATING_HOURS_PER_DAY, asv_work, team_capacity, uav_work
+from groundstation.planning.capacity import OPERATING_HOURS_PER_DAY, asv_work, team_capacity, timed_loop, uav_work
 from groundstation.planning.drift import Drift, drift_spacing_m, predicted_spill
-from groundstation.planning.metrics import mission_time_s
 from groundstation.service import budget
 from groundstation.service.codec import mission_from_json, mission_to_json, spill_from_row
 from groundstation.service.config import SafetyConfig
@@ -114,18 +112,6 @@ def plan_capacity(plan: Plan, fleet: Fleet, homes: dict[str, GeoPoint], drift: D
     asvs = [asv_work(timed_loop(b, fleet.get(b.vehicle_id).profile)) for b in plan.asv]
     capacity = team_capacity(plan.spill.area_m2, uavs, asvs, operating_hours_per_day, drift.speed_mps)
     return {**capacity.to_dict(), "refill_s": REFILL_S}
-
-
-def timed_loop(border: BorderPlan, asv: VehicleProfile) -> BorderPlan:
-    """The ASV's plan with ``mission_time_s`` in its metrics where the planner left it out: its waypoints as
-    sailed (back to the first when the path is a closed loop) at its speed and acceleration."""
-    if "mission_time_s" in border.metrics or not border.waypoints:
-        return border
-    xy = np.array([(w.east_m, w.north_m) for w in border.waypoints], dtype=float).reshape(-1, 2)
-    if border.path.is_closed and len(xy) > 2:
-        xy = np.vstack([xy, xy[:1]])
-    return replace(border, metrics={**border.metrics,
-                                    "mission_time_s": mission_time_s(xy, asv.cruise_speed_mps, asv.accel_mps2)})
 
 
 def frame_enu(frame: LocalFrame, point: GeoPoint) -> tuple[float, float]:
