@@ -42,10 +42,12 @@ bench: install
 	$(BIN)/python -m bench $(BENCH_ARGS)
 
 # the oil segmenter for colour photos (scripts/train_detector.py): torch (CPU build) as the train extra, one
-# thread, nice; writes groundstation/perception/models/oil_segmenter.{onnx,json} and docs/img/segmenter_training.png
+# thread, nice; writes groundstation/perception/models/oil_segmenter.{onnx,json} and docs/img/segmenter_training.png,
+# then the pixel classifier blended with it (scikit-learn trees, skl2onnx): models/oil_pixels.onnx and the card's blend
 train-detector: install
 	$(BIN)/pip install -q -e '.[train]'
 	OMP_NUM_THREADS=1 nice -n 10 $(BIN)/python scripts/train_detector.py
+	OMP_NUM_THREADS=1 nice -n 10 $(BIN)/python scripts/train_detector.py --pixel-model
 
 clean:
 	rm -rf $(VENV) web/node_modules out

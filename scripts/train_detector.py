@@ -17,7 +17,7 @@ Decisions, each on the validation cut alone, each pair of runs with the same see
 Probes (``--probe B,B-lovasz,...``, :data:`PROBES`): one change each from B, trained for
 ``--compare-steps`` on the real + AI data with the same seed and scored on the validation cut (input
 channels Lab / Lab + local texture, the Lovasz hinge in place of soft Dice, real photos drawn more
-often; ``long_side`` would also set a larger input, not probed yet), logged to ``out/segmenter_probes.json``; ``--design NAME`` then trains that
+often, a 224 px input and crop), logged to ``out/segmenter_probes.json``; ``--design NAME`` then trains that
 design for ``--steps`` without redoing the comparisons, and its card records the earlier comparisons
 and the probes.
 
@@ -31,6 +31,13 @@ hue / saturation / brightness / contrast / gamma jitter, blur, sensor noise and 
 specks and a glitter patch that are not oil). Inference runs through
 :mod:`groundstation.perception.segmenter` (OpenCV DNN) at a long side of 160 px; the input blob is
 made by that module's :func:`to_blob`, here too.
+
+Pixel classifier (``--pixel-model``, after the U-Net): scikit-learn's gradient-boosted trees
+(:data:`PIXEL_MODEL`) on :func:`groundstation.perception.pixels.features` of the grid pixels of
+each training image (every 4th pixel each way, 4,096 of a 256 px photo; AI-generated ones weighted 0.5), exported by skl2onnx to
+``models/oil_pixels.onnx``; the blend with the shipped U-Net (weight and probability cut, grid
+:data:`BLEND_GRID`) is chosen on the validation cut and written to the U-Net's card as ``blend``,
+beside every blend scored.
 
 Writes ``groundstation/perception/models/oil_segmenter.onnx`` and its card ``oil_segmenter.json``
 (data file hashes, seed, steps, validation IoU beside plain Otsu on the same cut, whether the AI
@@ -85,8 +92,14 @@ _B = DESIGNS["B"]
 PROBES = {"B-lab": {**_B, "features": "bgr+lab"},
           "B-labtex": {**_B, "features": "bgr+lab+tex"},
           "B-lovasz": {**_B, "loss": "bce_lovasz"},
-          "B-real75": {**_B, "real_weight": 0.75}}
+          "B-real75": {**_B, "real_weight": 0.75},
+          "B-224": {**_B, "long_side": 224, "crop": 224}}
 DESIGNS.update(PROBES)
+#: The pixel classifier's trees (scikit-learn HistGradientBoostingClassifier) and the pixels it learns from.
+PIXEL_MODEL = {"max_iter": 100, "learning_rate": 0.24, "max_leaf_nodes": 31, "l2_regularization": 1.0}
+AI_PIXEL_WEIGHT = 0.5
+#: Blends scored on the validation cut: (weight of the trees, probability cut); the trees alone at 0.4-0.5.
+BLEND_GRID = tuple((w, t) for w in (0.5, 0.6, 0.7, 1.0) for t in (0.4, 0.45, 0.5))
 
 
 @dataclass(frozen=True)
@@ -295,6 +308,7 @@ def _loaded(path: Path, design: str):  # noqa: ANN202 (a segmenter.Segmenter)
     seg = segmenter.load.__wrapped__(path)  # not the cache: this file was just written
     seg.multiple, seg.long_side = 2 ** (len(d["channels"]) - 1), d.get("long_side", DEFAULT_LONG_SIDE)
     seg.kind = d.get("features", "bgr")
+    seg.pixels, seg.blend_weight, seg.threshold = None, 0.0, 0.5  # the network alone (an older card may name a blend)
     return seg
 
 
@@ -355,6 +369,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--design", default="", help="skip the comparisons: train this design (on the real + AI data) "
                     "for --steps; the card records the earlier comparisons (this card's) and --probe-log's probes")
     ap.add_argument("--probe-log", type=Path, default=ROOT / "out" / "segmenter_probes.json")
+    ap.add_argument("--pixel-model", action="store_true", help="train only the pixel classifier (trees) and choose "
+                    "its blend with the U-Net at --model on the validation cut; writes oil_pixels.onnx and the "
+                    "card's blend")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
@@ -367,6 +384,8 @@ def main(argv: list[str] | None = None) -> int:
           f"{[p.n for p in val]}; training {len(train_real)} real + {len(train_all) - len(train_real)} AI; "
           f"plain Otsu on the cut {np.mean(otsu):.3f}", flush=True)
     runs, compare = {}, {}
+    if args.pixel_model:
+        return train_pixel_model(args, pairs, train_all, val, otsu)
     if args.probe:
         log = json.loads(args.probe_log.read_text()) if args.probe_log.is_file() else {}
         for name in args.probe.split(","):
@@ -430,6 +449,75 @@ def main(argv: list[str] | None = None) -> int:
           f"vs plain Otsu {card['validation_otsu_mean_iou']}; wrote {args.model} ({card['bytes']} bytes), "
           f"{args.figure}; {card['total_s']:.0f} s in all", flush=True)
     return 0
+
+
+def train_pixel_model(args: argparse.Namespace, pairs: list[Pair], train_all: list[Pair], val: list[Pair],
+                      otsu: list[float]) -> int:
+    """The trees on sampled pixels, exported; the blend with the U-Net chosen on the validation cut."""
+    from skl2onnx import to_onnx
+    from sklearn import __version__ as sklearn_version
+    from sklearn.ensemble import HistGradientBoostingClassifier
+
+    from groundstation.perception import pixels, segmenter
+
+    t0 = time.perf_counter()
+    xs, ys, ws = [], [], []
+    for p in train_all:
+        work = _at_work_size(p.image)
+        planes = pixels.features(work)
+        mask = cv2.resize(p.mask.astype(np.uint8), work.shape[1::-1], interpolation=cv2.INTER_NEAREST)
+        off = pixels.STRIDE // 2
+        xs.append(planes.reshape(-1, planes.shape[-1]))
+        ys.append(mask[off::pixels.STRIDE, off::pixels.STRIDE].ravel() > 0)
+        ws.append(np.full(ys[-1].size, AI_PIXEL_WEIGHT if p.ai else 1.0))
+    trees = HistGradientBoostingClassifier(**PIXEL_MODEL, random_state=args.seed)
+    trees.fit(np.concatenate(xs), np.concatenate(ys), sample_weight=np.concatenate(ws))
+    path = args.model.with_name("oil_pixels.onnx")
+    onx = to_onnx(trees, np.zeros((1, len(pixels.NAMES)), np.float32), options={id(trees): {"zipmap": False}},
+                  target_opset={"": 17, "ai.onnx.ml": 3})
+    path.write_bytes(onx.SerializeToString())
+    fit_s = time.perf_counter() - t0
+    model = pixels.load.__wrapped__(path)  # read back through onnxruntime, as the ground station runs it
+    unet = segmenter.load.__wrapped__(args.model)
+    unet.pixels, unet.blend_weight, unet.threshold = None, 0.0, 0.5  # the U-Net alone, whatever its card says
+    scores = {}
+    for p in val:
+        work = _at_work_size(p.image)
+        tree_p = model.probability(work)
+        unet_p = segmenter.probability(work, unet)
+        for w, t in BLEND_GRID:
+            found = cv2.resize(w * tree_p + (1 - w) * unet_p, p.mask.shape[::-1], interpolation=cv2.INTER_LINEAR) > t
+            scores.setdefault((w, t), []).append(iou(found, p.mask))
+    means = {k: round(float(np.mean(v)), 4) for k, v in scores.items()}
+    (w_best, t_best) = max(means, key=lambda k: (means[k], -k[0]))
+    card_path = args.model.with_suffix(".json")
+    card = json.loads(card_path.read_text())
+    card["blend"] = {
+        "pixel_model": path.name, "bytes": path.stat().st_size, "runtime": "onnxruntime",
+        "trees": {**PIXEL_MODEL, "library": f"scikit-learn {sklearn_version} HistGradientBoostingClassifier"},
+        "features": list(pixels.NAMES), "work_long_side_px": pixels.WORK_LONG_SIDE, "stride_px": pixels.STRIDE,
+        "smooth_sigma_px": pixels.SMOOTH_SIGMA, "training_pixels": int(sum(y.size for y in ys)),
+        "ai_pixel_weight": AI_PIXEL_WEIGHT, "seed": args.seed, "train_images": sorted(p.n for p in train_all),
+        "weight": w_best, "threshold": t_best, "validation_mean_iou": means[(w_best, t_best)],
+        "validation_unet_alone": card.get("validation_mean_iou"),
+        "validation_otsu_mean_iou": round(float(np.mean(otsu)), 4),
+        "scored": [{"weight": w, "threshold": t, "validation_mean_iou": means[(w, t)]} for w, t in BLEND_GRID],
+        "validation_per_image": {p.n: round(scores[(w_best, t_best)][i], 4) for i, p in enumerate(val)},
+        "fit_s": round(fit_s, 1), "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "test_photos_used": False,
+    }
+    card_path.write_text(json.dumps(card, indent=1) + "\n")
+    print(f"pixel classifier {path} ({path.stat().st_size} bytes, fitted in {fit_s:.0f} s); blends on the validation "
+          f"cut {means}; chosen weight {w_best} cut {t_best}: {means[(w_best, t_best)]} (U-Net alone "
+          f"{card.get('validation_mean_iou')}, plain Otsu {np.mean(otsu):.3f})", flush=True)
+    return 0
+
+
+def _at_work_size(image: np.ndarray) -> np.ndarray:
+    from groundstation.perception import pixels
+
+    rows, cols = pixels.work_size(*image.shape[:2])
+    return image if (rows, cols) == image.shape[:2] else cv2.resize(image, (cols, rows), interpolation=cv2.INTER_AREA)
 
 
 def _compare(args: argparse.Namespace, train_all: list[Pair], train_real: list[Pair], val: list[Pair],

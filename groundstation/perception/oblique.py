@@ -66,6 +66,7 @@ from groundstation.perception.outlines import component_polygons, to_full
 from groundstation.perception.params import DetectorParams
 from groundstation.perception.segmenter import Segmenter
 from groundstation.perception.segmenter import load as load_segmenter
+from groundstation.perception.segmenter import probability as segmenter_probability
 from groundstation.perception.threshold import noise_rel
 from groundstation.perception.working_image import decimate, flat_note
 
@@ -215,7 +216,7 @@ def _sky_rejections(sky: np.ndarray, scale: tuple[float, float]) -> list[Rejecte
 
 def detect_segmented(img: np.ndarray, p: DetectorParams, segmenter: Segmenter | None = None) -> Detection:
     """Slicks where the trained segmenter (:mod:`groundstation.perception.segmenter`) gives an oil
-    probability above one half: its logits upsampled to the working image, opened, components under
+    probability above its card's cut: the probability at the working image's size, opened, components under
     the minimum area dropped, outlines with holes scaled to full resolution, border ones partial."""
     h, w = img.shape[:2]
     empty = Detection((), (), w, h, p.modality)
@@ -227,13 +228,11 @@ def detect_segmented(img: np.ndarray, p: DetectorParams, segmenter: Segmenter | 
     if (note := flat_note(grey.astype(np.float32), grey, img.dtype)):
         return replace(empty, note=note)
     seg = segmenter or load_segmenter()
-    logit = seg.logits(seg.blob(img))
     sh, sw = small.shape[:2]
-    logit = cv2.resize(logit, (sw, sh), interpolation=cv2.INTER_LINEAR)
-    mask = (logit > 0.0).astype(np.uint8)
+    prob = segmenter_probability(img, seg, (sw, sh))
+    mask = (prob > seg.threshold).astype(np.uint8)
     if p.open_px > 1:
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (p.open_px,) * 2))
-    prob = 1.0 / (1.0 + np.exp(-np.clip(logit, -30.0, 30.0)))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     slicks = []
     for i in range(1, n):

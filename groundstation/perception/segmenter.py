@@ -7,6 +7,11 @@ docs/perception.md, "Trained segmenter"). It reads a BGR frame downscaled so its
 ``long_side`` pixels (each side a multiple of ``2 ** poolings``, from the card) and gives a per-pixel oil
 logit; the probability is upsampled back to the frame's size.
 
+When the card names a pixel classifier (``pixel_model``: gradient-boosted trees on colour and
+texture, :mod:`groundstation.perception.pixels`), the oil probability is the blend
+``weight x trees + (1 - weight) x U-Net`` at the pixel classifier's working size, cut at the card's
+``threshold``; weight and cut were chosen on the validation cut by the training script.
+
 Pure functions of (frame, network): :func:`to_blob` (the input the network was trained on;
 the training script uses the same function), :func:`probability`, :func:`segment`. The network
 is loaded once per process and model path by :func:`load` (cached). OpenCV's ``dnn.Net`` is not
@@ -106,6 +111,10 @@ class Segmenter:
     long_side: int = DEFAULT_LONG_SIDE
     multiple: int = DEFAULT_MULTIPLE
     kind: str = "bgr"
+    #: The pixel classifier blended in (None: the U-Net alone), its weight, and the probability cut.
+    pixels: Any = None
+    blend_weight: float = 0.0
+    threshold: float = THRESHOLD
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def blob(self, image: np.ndarray) -> np.ndarray:
@@ -133,30 +142,63 @@ def load(path: str | Path = MODEL_PATH) -> Segmenter:
         raise PerceptionError(f"OpenCV cannot read the oil segmenter model {path}: {exc}") from exc
     card_path = path.with_suffix(".json")
     card = json.loads(card_path.read_text()) if card_path.is_file() else {}
-    return Segmenter(net, path, card, int(card.get("input_long_side_px", DEFAULT_LONG_SIDE)),
-                     int(card.get("input_multiple_px", DEFAULT_MULTIPLE)), str(card.get("input_features", "bgr")))
+    seg = Segmenter(net, path, card, int(card.get("input_long_side_px", DEFAULT_LONG_SIDE)),
+                    int(card.get("input_multiple_px", DEFAULT_MULTIPLE)), str(card.get("input_features", "bgr")))
+    blend = card.get("blend")
+    if blend:
+        from groundstation.perception import pixels
+
+        seg.pixels = pixels.load(path.with_name(blend["pixel_model"]))
+        seg.blend_weight, seg.threshold = float(blend["weight"]), float(blend["threshold"])
+    return seg
 
 
-def probability(image: np.ndarray, segmenter: Segmenter | None = None) -> np.ndarray:
-    """Per-pixel oil probability (float32 0..1) at the image's own size."""
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    return (1.0 / (1.0 + np.exp(-np.clip(x, -30.0, 30.0)))).astype(np.float32)
+
+
+def _blended(bgr: np.ndarray, seg: Segmenter) -> np.ndarray:
+    """The blend of the pixel classifier and the U-Net, at the classifier's working size."""
+    from groundstation.perception import pixels
+
+    rows, cols = pixels.work_size(*bgr.shape[:2])
+    if (rows, cols) == bgr.shape[:2]:
+        work = bgr
+    else:
+        if min(bgr.shape[0] / rows, bgr.shape[1] / cols) > 2.0:  # as to_blob: bilinear to twice, then area
+            bgr = cv2.resize(bgr, (2 * cols, 2 * rows), interpolation=cv2.INTER_LINEAR)
+        work = cv2.resize(bgr, (cols, rows), interpolation=cv2.INTER_AREA)
+    unet = _sigmoid(cv2.resize(seg.logits(seg.blob(work)), (cols, rows), interpolation=cv2.INTER_LINEAR))
+    weight = np.float32(seg.blend_weight)
+    return weight * seg.pixels.probability(work) + (np.float32(1.0) - weight) * unet
+
+
+def probability(image: np.ndarray, segmenter: Segmenter | None = None,
+                size: tuple[int, int] | None = None) -> np.ndarray:
+    """Per-pixel oil probability (float32 0..1) at the image's own size, or at ``size`` (cols, rows)."""
     seg = segmenter or load()
     bgr = as_bgr8(image)
+    w, h = size or (bgr.shape[1], bgr.shape[0])
+    if seg.pixels is not None:
+        return cv2.resize(_blended(bgr, seg), (w, h), interpolation=cv2.INTER_LINEAR)
     logit = seg.logits(seg.blob(bgr))
-    h, w = bgr.shape[:2]
-    full = cv2.resize(logit, (w, h), interpolation=cv2.INTER_LINEAR)
-    return (1.0 / (1.0 + np.exp(-np.clip(full, -30.0, 30.0)))).astype(np.float32)
+    return _sigmoid(cv2.resize(logit, (w, h), interpolation=cv2.INTER_LINEAR))
 
 
-def segment(image: np.ndarray, segmenter: Segmenter | None = None, threshold: float = THRESHOLD) -> np.ndarray:
-    """The oil mask (uint8 0/1, the image's size): the logit upsampled, above the threshold's logit.
+def segment(image: np.ndarray, segmenter: Segmenter | None = None, threshold: float | None = None) -> np.ndarray:
+    """The oil mask (uint8 0/1, the image's size): the probability upsampled, above ``threshold``
+    (default: the card's cut, 0.5 for a U-Net alone).
 
-    Thresholding the upsampled logit is the same as thresholding the probability, without the
-    exponential over every full-resolution pixel (the cost stays that of the small input).
+    For a U-Net alone the upsampled logit is cut at the threshold's logit: the same as cutting the
+    probability, without the exponential over every full-resolution pixel.
     """
     seg = segmenter or load()
     bgr = as_bgr8(image)
-    logit = seg.logits(seg.blob(bgr))
     h, w = bgr.shape[:2]
-    cut = float(np.log(threshold / (1.0 - threshold)))
+    cut_p = seg.threshold if threshold is None else threshold
+    if seg.pixels is not None:
+        return (cv2.resize(_blended(bgr, seg), (w, h), interpolation=cv2.INTER_LINEAR) > cut_p).astype(np.uint8)
+    logit = seg.logits(seg.blob(bgr))
+    cut = float(np.log(cut_p / (1.0 - cut_p)))
     full = cv2.resize(logit, (w, h), interpolation=cv2.INTER_LINEAR)
     return (full > cut).astype(np.uint8)

@@ -62,7 +62,7 @@ def test_output_has_the_input_size(shape: tuple[int, ...]) -> None:
     assert prob.shape == mask.shape == shape[:2]
     assert prob.dtype == np.float32 and 0.0 <= prob.min() and prob.max() <= 1.0
     assert set(np.unique(mask)) <= {0, 1}
-    assert np.mean(mask.astype(bool) == (prob > 0.5)) > 0.99  # the same decision either way
+    assert np.mean(mask.astype(bool) == (prob > segmenter.load().threshold)) > 0.99  # the same decision either way
 
 
 def test_the_input_channels_are_those_the_card_names() -> None:
@@ -132,8 +132,8 @@ def test_on_the_test_photos_the_segmenter_beats_the_untrained_colour_axis_detect
     assert abs(m["detection"] - m["segmenter"]) < 0.03, m  # outlines keep the segmenter's pixels
 
 
-@pytest.mark.xfail(strict=True, reason="not met: measured 0.22 mean IoU against 0.25 for plain Otsu on the 25 test "
-                                       "photos (0.28 against 0.16 on the validation cut; docs/perception.md)")
+@pytest.mark.xfail(strict=True, reason="not met: measured 0.19 mean IoU against 0.25 for plain Otsu on the 25 test "
+                                       "photos (0.33 against 0.16 on the validation cut; docs/perception.md)")
 def test_mean_iou_on_the_25_test_photos_is_at_least_plain_otsus() -> None:
     m = _test_photo_scores()
     assert m["segmenter"] >= m["otsu"], m
