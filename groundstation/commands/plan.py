@@ -16,6 +16,7 @@ import dataclasses
 import json
 import math
 import warnings
+from itertools import zip_longest
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -295,20 +296,24 @@ def _compare(spill: Spill, asv: VehicleProfile, border: BorderParams, start_enu:
 # ----------------------------------------------------------------------------- command
 
 
-def make_plan(spill: Spill, args: argparse.Namespace) -> tuple[Plan, VehicleProfile, VehicleProfile,
-                                                               list[tuple[float, float]], list[tuple[float, float]]]:
-    """Plan every vehicle from the parsed arguments (:func:`run` shows the progress on stderr)."""
+Launches = tuple[list[tuple[float, float]], list[tuple[float, float]]]
+
+
+def make_plan(spill: Spill, args: argparse.Namespace, launches: Launches | None = None
+              ) -> tuple[Plan, VehicleProfile, VehicleProfile]:
+    """Plan every vehicle from the parsed arguments, from ``launches`` (:func:`launch_enu`'s UAV homes
+    and ASV starts; worked out here when not given). :func:`run` shows the progress on stderr."""
     from groundstation.planning.team import plan_operation
 
     uavs, asvs = _team(args)
     uav, asv = _vehicles(args)
     coverage, border = _params(args, asv)
-    homes, starts = launch_enu(spill, args)
+    homes, starts = launches or launch_enu(spill, args)
     plan = plan_operation(spill, uavs, asvs, coverage, border, homes, starts if asvs else [])
-    return _with_asv_times(plan, asv), uav, asv, homes, starts
+    return _with_asv_times(plan, asv), uav, asv
 
 
-def launch_enu(spill: Spill, args: argparse.Namespace) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+def launch_enu(spill: Spill, args: argparse.Namespace) -> Launches:
     """Each UAV's launch point and each ASV's start in the slick's frame: given, or the defaults south of it."""
     n_uav, n_asv = getattr(args, "uavs", 1), 0 if args.no_asv else getattr(args, "asvs", 1)
     homes = default_launches_enu(spill, n_uav)
@@ -346,16 +351,15 @@ def run(args: argparse.Namespace) -> int:
     spill, messages = _read_spill(args.spill)
     out = output_folder(args.out)
     homes, starts = launch_enu(spill, args)
-    given_homes, given_starts = _given(args.uav_home), _given(args.asv_start)
-    names = _point_names("uav", len(homes)) + _point_names("asv", len(starts))
-    given = {n: (given_homes + [None] * len(homes))[k] for k, n in enumerate(names[:len(homes)])}
-    given.update({n: (given_starts + [None] * len(starts))[k] for k, n in enumerate(names[len(homes):])})
-    points = launch_points(spill, given, dict(zip(names, homes + starts)))
+    uav_names, asv_names = _point_names("uav", len(homes)), _point_names("asv", len(starts))
+    given = (dict(zip_longest(uav_names, _given(args.uav_home)[:len(homes)]))    # None: not given (a default)
+             | dict(zip_longest(asv_names, _given(args.asv_start)[:len(starts)])))
+    points = launch_points(spill, given, dict(zip(uav_names + asv_names, homes + starts)))
     _say_where(spill, args, {k: v for k, v in points.items() if k.startswith("uav") or not args.no_asv}, messages)
     from groundstation.commands.progress_sink import stderr_progress
 
     with stderr_progress():  # planning and writing: progress lines once the whole lasts a few seconds
-        plan, uav, asv, homes, starts = make_plan(spill, args)
+        plan, uav, asv = make_plan(spill, args, (homes, starts))
         try:
             return _write_and_summarise(plan, args, out, uav, asv, homes, starts, points, messages)
         except OSError as exc:
