@@ -11,6 +11,7 @@ import numpy as np
 from support import shared_path
 
 from groundstation.cli import main
+from groundstation.commands.detect_masks import COLUMNS, LABEL_H, PER_SHEET, TILE_H, TILE_W, MaskWriter
 from groundstation.model import CameraModel, CameraPose
 from groundstation.sim.render import Scene, random_slick, render_frame
 from groundstation.sim.render import slick_mask as true_mask
@@ -63,6 +64,32 @@ def test_a_folder_gives_one_mask_per_image_and_a_bad_file_does_not_stop_the_batc
     assert progress[0].startswith("[1/3] a_first.png: 1 slick(s)") and "masks" in progress[0]
     assert progress[1].startswith("[2/3] b_broken.jpg:") and "skipped" in progress[1]
     assert progress[2].startswith("[3/3] c_third.jpg:")
+
+    # the overview: one sheet, the three files in order; the first image's oil tinted red where its mask is
+    overview = cv2.imread(str(out / "masks_overview.jpg"), cv2.IMREAD_COLOR)
+    assert overview is not None and overview.shape == (TILE_H + LABEL_H, 3 * TILE_W, 3), overview.shape
+    assert "overview of 3 image(s)" in result.stderr
+    tile = overview[:TILE_H, :TILE_W].astype(int)
+    thumb_mask = cv2.resize(first, (TILE_W, TILE_W * 240 // 320), interpolation=cv2.INTER_NEAREST) > 0
+    top = (TILE_H - thumb_mask.shape[0]) // 2
+    redness = tile[..., 2] - tile[..., :2].mean(axis=2)
+    oil, sea = redness[top:top + thumb_mask.shape[0]][thumb_mask], redness[top:top + thumb_mask.shape[0]][~thumb_mask]
+    assert oil.mean() > sea.mean() + 40, (oil.mean(), sea.mean())
+    broken = overview[:TILE_H, TILE_W:2 * TILE_W].astype(int)
+    assert abs(np.median(broken) - 96) < 20  # grey: no mask for the unreadable file
+
+
+def test_a_large_folder_gets_several_overview_sheets_and_memory_for_one(tmp_path: Path) -> None:
+    """Past PER_SHEET images the sheets are numbered; each sheet is written when full, not at the end."""
+    writer = MaskWriter(tmp_path / "masks", False, PER_SHEET + 3)
+    (tmp_path / "masks").mkdir()
+    for k in range(PER_SHEET + 3):
+        writer.skipped(tmp_path / f"p{k}.jpg", "test")
+        assert len(writer.tiles) < PER_SHEET
+    sheets = writer.finish()
+    assert [p.name for p in sheets] == ["masks_overview_1.jpg", "masks_overview_2.jpg"]
+    first, second = (cv2.imread(str(p)) for p in sheets)
+    assert first.shape == (6 * (TILE_H + LABEL_H), COLUMNS * TILE_W, 3) and second.shape[1] == 3 * TILE_W
 
 
 def test_oblique_masks_of_real_photos_are_the_segmenters_at_the_photos_size(tmp_path: Path) -> None:

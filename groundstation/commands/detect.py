@@ -10,7 +10,8 @@ found in pixels only and ``slick.geojson`` is not written.
 
 Masks: for an image, ``DIR/mask.png``; for a folder of images, ``DIR/masks/<image stem>.png`` for every
 image (one progress line per image on stderr; an image that cannot be read or processed gets a line
-saying so and the batch goes on). Each mask is 8-bit, 0 or 255 (oil), the image's size: the slicks the
+saying so and the batch goes on) and ``DIR/masks_overview.jpg``, every image small with its oil tinted
+red, for review at a glance (:mod:`groundstation.commands.detect_masks`). Each mask is 8-bit, 0 or 255 (oil), the image's size: the slicks the
 modality reports, rasterised.
 """
 
@@ -31,6 +32,8 @@ from groundstation.errors import GroundStationError, InputError, PerceptionError
 
 if TYPE_CHECKING:  # numpy, OpenCV and the perception core are imported where used: `--help` stays cheap
     import numpy as np
+
+    from groundstation.commands.detect_masks import MaskWriter
 
     from groundstation.geo import LocalFrame
     from groundstation.model import CameraModel, CameraPose, Spill
@@ -122,6 +125,7 @@ class _Run:
 
 def run(args: argparse.Namespace) -> int:
     from groundstation.io.telemetry import read_telemetry
+    from groundstation.commands.detect_masks import MaskWriter
     from groundstation.perception import fusion
     from groundstation.perception.detect import params_for
     from groundstation.perception.video import open_source
@@ -139,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     source = open_source(args.source, fps=args.fps)
     try:
         output_folder(args.out)
-        masks = _MaskWriter.for_source(source, args.out)
+        masks = MaskWriter.for_source(source, args.out)
     except (InputError, OSError) as exc:
         source.close()
         if isinstance(exc, OSError):
@@ -174,6 +178,8 @@ def run(args: argparse.Namespace) -> int:
         state.problem(event)
     if state.processed == 0:
         raise PerceptionError(f"no frame of {args.source} could be processed: {'; '.join(state.problems[:3])}")
+    if masks is not None:
+        masks.finish()
     spill = _final_spill(single, oil_map)
     why = why_none_georeferenced(state, buffer, args) if spill is None or not spill.polygons else None
     if why:
@@ -320,56 +326,7 @@ def _process(image: np.ndarray, t: float, pose: CameraPose | None, camera: Camer
     return spill
 
 
-@dataclass
-class _MaskWriter:
-    """Writes each frame's slick mask (0/255, the frame's size): DIR/mask.png for an image,
-    DIR/masks/<stem>.png for a folder, with a progress line per image on stderr."""
-
-    folder: Path
-    single: bool
-    total: int
-    done: int = 0
-    names: set[str] = field(default_factory=set)
-
-    @classmethod
-    def for_source(cls, source: Any, out: Path) -> _MaskWriter | None:
-        from groundstation.perception.video import FolderSource, ImageSource
-
-        if isinstance(source, ImageSource):
-            return cls(out, True, 1)
-        if isinstance(source, FolderSource):
-            (out / "masks").mkdir(exist_ok=True)
-            return cls(out / "masks", False, len(source.files))
-        return None
-
-    def skipped(self, path: Path, why: str) -> None:
-        self.done += 1
-        print(f"[{self.done}/{self.total}] {path.name}: {why}; skipped, no mask", file=sys.stderr, flush=True)
-
-    def write(self, name: str, image: Any, det: Any) -> None:
-        import cv2
-        import numpy as np
-
-        from groundstation.perception.detect import slick_mask
-
-        self.done += 1
-        if det is None:
-            print(f"[{self.done}/{self.total}] {name}: could not be processed (see summary.json problems); no mask",
-                  file=sys.stderr, flush=True)
-            return
-        stem = Path(name).stem
-        file_name = "mask.png" if self.single else f"{stem if stem not in self.names else name}.png"
-        self.names.add(stem)
-        mask = slick_mask(det) * np.uint8(255)
-        path = self.folder / file_name
-        if not cv2.imwrite(str(path), mask):
-            raise write_error(path, OSError(f"OpenCV could not write {path}"))
-        if not self.single:
-            print(f"[{self.done}/{self.total}] {name}: {len(det.slicks)} slick(s), {np.count_nonzero(mask) / mask.size:.1%} "
-                  f"of the image oil -> {path}", file=sys.stderr, flush=True)
-
-
-def _named_frames(source: Any, masks: _MaskWriter | None) -> Any:
+def _named_frames(source: Any, masks: MaskWriter | None) -> Any:
     """(name, t, frame) of a source: a folder's files one by one (an unreadable one is reported and
     skipped), an image's file name, ``frame_N`` for the frames of a video or stream."""
     from groundstation.perception.video import FolderSource, read_image
