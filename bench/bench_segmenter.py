@@ -14,7 +14,6 @@ out/bench/bench_segmenter.json, in bench/results only with BENCH_SAVE=1.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import sys
 import time
@@ -60,7 +59,7 @@ def speed() -> dict[str, Any]:
         scene = Scene(slicks=(random_slick(rng, (rng.uniform(-20, 20), rng.uniform(-20, 20)), 25.0),))
         frames.append(render_frame(scene, CameraPose(0.0, 0.0, 110.0, 0.0, 0.0, float(rng.uniform(0, 360))), camera, seed))
     seg, oblique = segmenter.load(), params_for("oblique")
-    unet = _unet_alone(seg)
+    unet = seg.network_alone()
     segmenter.segment(frames[0], seg)  # first call: OpenCV allocates the network's buffers
     return {"frame_px": f"{camera.width_px}x{camera.height_px}", "network_input_px": "x".join(
                 str(v) for v in segmenter.input_size(camera.height_px, camera.width_px, seg.long_side)[::-1]),
@@ -69,11 +68,6 @@ def speed() -> dict[str, Any]:
             "unet_alone_mask_fps": round(best_rate(lambda f: segmenter.segment(f, unet), frames), 1),
             "segmented_detection_fps": round(best_rate(lambda f: detect_segmented(f, oblique), frames), 1),
             "otsu_fps": round(best_rate(otsu_baseline_mask, frames), 1)}
-
-
-def _unet_alone(seg: segmenter.Segmenter) -> segmenter.Segmenter:
-    """The same network without the pixel classifier's blend (cut at 0.5), as shipped before the blend."""
-    return dataclasses.replace(seg, pixels=None, blend_weight=0.0, threshold=segmenter.THRESHOLD)
 
 
 def _pairs(folder: Path, numbers: list[int] | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -87,7 +81,7 @@ def _pairs(folder: Path, numbers: list[int] | None = None) -> list[tuple[str, np
 
 def scores(pairs: list[tuple[str, np.ndarray, np.ndarray]]) -> dict[str, Any]:
     seg, oblique = segmenter.load(), params_for("oblique")
-    unet = _unet_alone(seg)
+    unet = seg.network_alone()
     rows = {name: {"segmenter": _iou(segmenter.segment(img, seg) > 0, mask),
                    "unet_alone": _iou(segmenter.segment(img, unet) > 0, mask),
                    "segmented_detection": _iou(slick_mask(detect_segmented(img, oblique, seg)) > 0, mask),

@@ -308,8 +308,7 @@ def _loaded(path: Path, design: str):  # noqa: ANN202 (a segmenter.Segmenter)
     seg = segmenter.load.__wrapped__(path)  # not the cache: this file was just written
     seg.multiple, seg.long_side = 2 ** (len(d["channels"]) - 1), d.get("long_side", DEFAULT_LONG_SIDE)
     seg.kind = d.get("features", "bgr")
-    seg.pixels, seg.blend_weight, seg.threshold = None, 0.0, 0.5  # the network alone (an older card may name a blend)
-    return seg
+    return seg.network_alone()  # an older card beside it may name a blend
 
 
 def opencv_ious(path: Path, pairs: list[Pair], design: str) -> list[float]:
@@ -466,9 +465,8 @@ def train_pixel_model(args: argparse.Namespace, pairs: list[Pair], train_all: li
         work = _at_work_size(p.image)
         planes = pixels.features(work)
         mask = cv2.resize(p.mask.astype(np.uint8), work.shape[1::-1], interpolation=cv2.INTER_NEAREST)
-        off = pixels.STRIDE // 2
         xs.append(planes.reshape(-1, planes.shape[-1]))
-        ys.append(mask[off::pixels.STRIDE, off::pixels.STRIDE].ravel() > 0)
+        ys.append(pixels.grid_sample(mask).ravel() > 0)
         ws.append(np.full(ys[-1].size, AI_PIXEL_WEIGHT if p.ai else 1.0))
     trees = HistGradientBoostingClassifier(**PIXEL_MODEL, random_state=args.seed)
     trees.fit(np.concatenate(xs), np.concatenate(ys), sample_weight=np.concatenate(ws))
@@ -478,8 +476,7 @@ def train_pixel_model(args: argparse.Namespace, pairs: list[Pair], train_all: li
     path.write_bytes(onx.SerializeToString())
     fit_s = time.perf_counter() - t0
     model = pixels.load.__wrapped__(path)  # read back through onnxruntime, as the ground station runs it
-    unet = segmenter.load.__wrapped__(args.model)
-    unet.pixels, unet.blend_weight, unet.threshold = None, 0.0, 0.5  # the U-Net alone, whatever its card says
+    unet = segmenter.load.__wrapped__(args.model).network_alone()  # whatever its card says
     scores = {}
     for p in val:
         work = _at_work_size(p.image)
@@ -514,10 +511,10 @@ def train_pixel_model(args: argparse.Namespace, pairs: list[Pair], train_all: li
 
 
 def _at_work_size(image: np.ndarray) -> np.ndarray:
-    from groundstation.perception import pixels
+    """The photo as the segmenter's blend sees it (segmenter.downscaled to pixels.work_size)."""
+    from groundstation.perception import pixels, segmenter
 
-    rows, cols = pixels.work_size(*image.shape[:2])
-    return image if (rows, cols) == image.shape[:2] else cv2.resize(image, (cols, rows), interpolation=cv2.INTER_AREA)
+    return segmenter.downscaled(image, *pixels.work_size(*image.shape[:2]))
 
 
 def _compare(args: argparse.Namespace, train_all: list[Pair], train_real: list[Pair], val: list[Pair],

@@ -55,7 +55,8 @@ def work_size(height: int, width: int, long_side: int = WORK_LONG_SIDE) -> tuple
             max(STRIDE, int(round(width * scale / STRIDE)) * STRIDE))
 
 
-def _sample(plane: np.ndarray) -> np.ndarray:
+def grid_sample(plane: np.ndarray) -> np.ndarray:
+    """The grid pixels of a plane (or mask) at the working size: every STRIDE-th, from STRIDE // 2."""
     off = STRIDE // 2
     return plane[off::STRIDE, off::STRIDE]
 
@@ -73,7 +74,7 @@ def features(work: np.ndarray) -> np.ndarray:
     lab_full = cv2.cvtColor(work, cv2.COLOR_BGR2Lab).astype(np.float32)
     coarse_bgr = cv2.resize(work, (cols // STRIDE, rows // STRIDE), interpolation=cv2.INTER_AREA)
     coarse_lab = cv2.cvtColor(coarse_bgr, cv2.COLOR_BGR2Lab).astype(np.float32)
-    bgr8 = np.ascontiguousarray(_sample(work))
+    bgr8 = np.ascontiguousarray(grid_sample(work))
     lab8, hsv8 = cv2.cvtColor(bgr8, cv2.COLOR_BGR2Lab), cv2.cvtColor(bgr8, cv2.COLOR_BGR2HSV)
     bgr, lab, hsv = bgr8.astype(np.float32), lab8.astype(np.float32), hsv8.astype(np.float32)
     planes = [bgr[..., 0], bgr[..., 1], bgr[..., 2], lab[..., 0], lab[..., 1], lab[..., 2], hsv[..., 1], hsv[..., 2]]
@@ -85,14 +86,14 @@ def features(work: np.ndarray) -> np.ndarray:
     medians = [np.float32(np.median(lab[..., k])) for k in range(3)]
     for s in SCALES:
         source, sigma = (lab_full, float(s)) if s == SCALES[0] else (coarse_lab, s / STRIDE)
-        pick = _sample if source is lab_full else (lambda plane: plane)
+        pick = grid_sample if source is lab_full else (lambda plane: plane)
         for k in range(3):
             planes.append(pick(cv2.GaussianBlur(source[..., k], (0, 0), sigma)) - medians[k])
         big_l = source[..., 0]
         mean, sq = cv2.GaussianBlur(big_l, (0, 0), sigma), cv2.GaussianBlur(big_l * big_l, (0, 0), sigma)
         planes.append(pick(np.sqrt(np.maximum(sq - mean * mean, 0.0))))
     smooth = cv2.GaussianBlur(lab_full[..., 0], (0, 0), 1.5)
-    grad = _sample(cv2.magnitude(cv2.Sobel(smooth, cv2.CV_32F, 1, 0), cv2.Sobel(smooth, cv2.CV_32F, 0, 1)))
+    grad = grid_sample(cv2.magnitude(cv2.Sobel(smooth, cv2.CV_32F, 1, 0), cv2.Sobel(smooth, cv2.CV_32F, 0, 1)))
     planes += [grad, cv2.GaussianBlur(grad, (0, 0), 6.0 / STRIDE)]
     yy, xx = np.mgrid[STRIDE // 2:rows:STRIDE, STRIDE // 2:cols:STRIDE].astype(np.float32)
     planes += [yy / np.float32(rows), xx / np.float32(cols)]
@@ -122,13 +123,18 @@ class PixelModel:
         return cv2.GaussianBlur(full, (0, 0), SMOOTH_SIGMA)
 
 
+def model_file(path: str | Path, what: str) -> Path:
+    """``path`` as a Path, or PerceptionError saying ``what`` is missing and how to get it back."""
+    path = Path(path)
+    if not path.is_file():
+        raise PerceptionError(f"{what} {path} is missing: reinstall the package or run make train-detector")
+    return path
+
+
 @functools.lru_cache(maxsize=4)
 def load(path: str | Path = MODEL_PATH) -> PixelModel:
     """The classifier at ``path`` (default: the shipped one), loaded once per process."""
-    path = Path(path)
-    if not path.is_file():
-        raise PerceptionError(f"the oil pixel classifier {path} is missing: reinstall the package or run "
-                              "make train-detector")
+    path = model_file(path, "the oil pixel classifier")
     try:
         import onnxruntime as ort
     except ImportError as exc:  # a runtime dependency; say so rather than fail obscurely

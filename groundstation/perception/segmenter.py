@@ -20,6 +20,7 @@ safe to share between threads, so :class:`Segmenter` serialises its calls with a
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import threading
@@ -31,6 +32,7 @@ import cv2
 import numpy as np
 
 from groundstation.errors import PerceptionError
+from groundstation.perception import pixels
 
 MODEL_DIR = Path(__file__).resolve().parent / "models"
 MODEL_PATH = MODEL_DIR / "oil_segmenter.onnx"
@@ -92,13 +94,19 @@ def to_blob(image: np.ndarray, long_side: int = DEFAULT_LONG_SIDE, multiple: int
     """The network's input: float32 NCHW (1, channels, rows, cols) from :func:`features` of the frame
     downscaled by area averaging (the training photos, 256 px, exactly so)."""
     bgr = as_bgr8(image)
-    rows, cols = input_size(bgr.shape[0], bgr.shape[1], long_side, multiple)
-    if min(bgr.shape[0] / rows, bgr.shape[1] / cols) > 2.0:
-        # a large frame: bilinear to twice the input (cheap), then 2 x 2 area averaging (OpenCV's fast
-        # integer path); area averaging straight from 1288 x 964 costs about 10 ms, this under 1 ms
-        bgr = cv2.resize(bgr, (2 * cols, 2 * rows), interpolation=cv2.INTER_LINEAR)
-    small = cv2.resize(bgr, (cols, rows), interpolation=cv2.INTER_AREA)
+    small = downscaled(bgr, *input_size(bgr.shape[0], bgr.shape[1], long_side, multiple))
     return np.ascontiguousarray(features(small, kind).transpose(2, 0, 1)[None])
+
+
+def downscaled(bgr: np.ndarray, rows: int, cols: int) -> np.ndarray:
+    """The frame area-averaged to (rows, cols) (unchanged when already that size). A large frame goes
+    bilinear to twice the size first (cheap), then 2 x 2 area averaging (OpenCV's fast integer path):
+    area averaging straight from 1288 x 964 costs about 10 ms, this under 1 ms."""
+    if (rows, cols) == bgr.shape[:2]:
+        return bgr
+    if min(bgr.shape[0] / rows, bgr.shape[1] / cols) > 2.0:
+        bgr = cv2.resize(bgr, (2 * cols, 2 * rows), interpolation=cv2.INTER_LINEAR)
+    return cv2.resize(bgr, (cols, rows), interpolation=cv2.INTER_AREA)
 
 
 @dataclass
@@ -117,6 +125,10 @@ class Segmenter:
     threshold: float = THRESHOLD
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
+    def network_alone(self) -> Segmenter:
+        """The same network (and lock) without the pixel classifier's blend, cut at 0.5."""
+        return dataclasses.replace(self, pixels=None, blend_weight=0.0, threshold=THRESHOLD)
+
     def blob(self, image: np.ndarray) -> np.ndarray:
         """The network's input for one frame (:func:`to_blob` at this network's size)."""
         return to_blob(image, self.long_side, self.multiple, self.kind)
@@ -132,10 +144,7 @@ class Segmenter:
 @functools.lru_cache(maxsize=4)
 def load(path: str | Path = MODEL_PATH) -> Segmenter:
     """The network at ``path`` (default: the shipped one) and its JSON card beside it, loaded once per process."""
-    path = Path(path)
-    if not path.is_file():
-        raise PerceptionError(f"the oil segmenter model {path} is missing: reinstall the package or run "
-                              "make train-detector")
+    path = pixels.model_file(path, "the oil segmenter model")
     try:
         net = cv2.dnn.readNetFromONNX(str(path))
     except cv2.error as exc:
@@ -146,8 +155,6 @@ def load(path: str | Path = MODEL_PATH) -> Segmenter:
                     int(card.get("input_multiple_px", DEFAULT_MULTIPLE)), str(card.get("input_features", "bgr")))
     blend = card.get("blend")
     if blend:
-        from groundstation.perception import pixels
-
         seg.pixels = pixels.load(path.with_name(blend["pixel_model"]))
         seg.blend_weight, seg.threshold = float(blend["weight"]), float(blend["threshold"])
     return seg
@@ -159,15 +166,8 @@ def _sigmoid(x: np.ndarray) -> np.ndarray:
 
 def _blended(bgr: np.ndarray, seg: Segmenter) -> np.ndarray:
     """The blend of the pixel classifier and the U-Net, at the classifier's working size."""
-    from groundstation.perception import pixels
-
     rows, cols = pixels.work_size(*bgr.shape[:2])
-    if (rows, cols) == bgr.shape[:2]:
-        work = bgr
-    else:
-        if min(bgr.shape[0] / rows, bgr.shape[1] / cols) > 2.0:  # as to_blob: bilinear to twice, then area
-            bgr = cv2.resize(bgr, (2 * cols, 2 * rows), interpolation=cv2.INTER_LINEAR)
-        work = cv2.resize(bgr, (cols, rows), interpolation=cv2.INTER_AREA)
+    work = downscaled(bgr, rows, cols)
     unet = _sigmoid(cv2.resize(seg.logits(seg.blob(work)), (cols, rows), interpolation=cv2.INTER_LINEAR))
     weight = np.float32(seg.blend_weight)
     return weight * seg.pixels.probability(work) + (np.float32(1.0) - weight) * unet
@@ -197,7 +197,7 @@ def segment(image: np.ndarray, segmenter: Segmenter | None = None, threshold: fl
     h, w = bgr.shape[:2]
     cut_p = seg.threshold if threshold is None else threshold
     if seg.pixels is not None:
-        return (cv2.resize(_blended(bgr, seg), (w, h), interpolation=cv2.INTER_LINEAR) > cut_p).astype(np.uint8)
+        return (probability(bgr, seg) > cut_p).astype(np.uint8)
     logit = seg.logits(seg.blob(bgr))
     cut = float(np.log(cut_p / (1.0 - cut_p)))
     full = cv2.resize(logit, (w, h), interpolation=cv2.INTER_LINEAR)

@@ -85,7 +85,7 @@ def test_the_blend_on_the_validation_cut_is_the_cards_and_beats_the_network_alon
     folder = shared_path("data", "images", "aerial-oilspillnet-train")
     seg = segmenter.load()
     blended, alone = [], []
-    unet = segmenter.Segmenter(seg.net, seg.path, seg.card, seg.long_side, seg.multiple, seg.kind)
+    unet = seg.network_alone()
     for n in CARD["validation_images"]:
         img = cv2.imread(str(folder / "images" / f"image_{n}.jpg"), cv2.IMREAD_COLOR)
         mask = cv2.imread(str(folder / "masks" / f"mask_{n}.png"), cv2.IMREAD_GRAYSCALE) > 127
